@@ -1,0 +1,421 @@
+"""Periodic Delaunay tessellations from ghost images, with a verified margin.
+
+The tessellation of a periodic box [0, L)^D is the Delaunay tessellation of all periodic
+images of the particles. We tessellate the originals plus a finite set of ghost images and
+keep the simplices that touch an original. Such a simplex is correct if and only if no periodic
+image of any particle lies strictly inside its circumsphere. This module makes sure that holds
+for every kept simplex:
+
+1. Initial ghosts. Each face of the box carries a margin field sampled on a grid of probes
+   (about one per mean spacing): margin(y) = distance from the probe y to its k-th nearest
+   particle (k = 12 in 2D, 24 in 3D). Images within that margin of the face are added. In a
+   uniform region this is a layer ~1.8 spacings thick; next to a void it reaches across the
+   void to the first particles that bound it.
+2. Check. For every simplex that touches an original and whose circumsphere leaves the box
+   padded by the smallest margin, the periodic k-d tree of the originals gives the nearest
+   particle to the sphere's centre by minimum-image distance. The sphere is empty of every
+   periodic image exactly when that distance is at least R (for any R, since no image is
+   closer than the minimum image).
+3. Repair. The nearest image inside an offending sphere is the one the check asks for (the
+   deepest missing one, as in incremental Delaunay insertion). Those images are added and only
+   the offending region is re-tessellated: the vertices of the offending simplices and of their
+   neighbours, plus the added images, are tessellated on their own, and the new simplices that
+   touch an original, lie in the offending region and pass the same emptiness check replace
+   the offending ones. A new simplex whose sphere holds a particle the region lacks pulls that
+   particle (or image) into the region; rounds repeat until every new simplex passes. By the
+   Bowyer-Watson argument, simplices whose spheres contain no missing image stay Delaunay.
+4. Closure. The kept simplices must tile the torus: sum over simplices of V_s times the number
+   of original vertices equals (D+1) times the box volume to round-off. If the local repair
+   fails that test (or a sphere is too large for a minimum-image query, R >= L/2), the whole set
+   is re-tessellated with every image found so far, and the check repeats; that path is the
+   plain, always-correct reference and terminates because each round only adds images.
+
+The result is independent of where the seam lies: shifting all particles by a constant and
+wrapping gives the same simplices (in terms of originals and image shifts).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import backends
+from .geometry import simplex_geometry
+from .topology import match_faces, polytope_labels, polytope_vertex_shares
+
+_INSIDE = 1.0 - 1e-9      # "strictly inside" a circumsphere, relative to its radius
+KTH_PER_2D = 6            # margin probe neighbour rank k = KTH_PER_2D * 2^(D-1) (tuned, see README)
+USE_RING = False          # add the offending simplices' neighbours to the first repair region
+JITTER = 1e-11            # relative offset of ghost images (see _ImageSet.positions)
+
+
+def _hash_unit(k):
+    """Deterministic pseudo-random numbers in [-0.5, 0.5) from uint64 keys (splitmix64)."""
+    return (_hash_unit_bits(k) >> np.uint64(11)).astype(np.float64) / 2.0**53 - 0.5
+
+
+@dataclass
+class PeriodicResult:
+    vertices: np.ndarray     # (n_all, D) originals first, then ghost images
+    origin: np.ndarray       # (n_all,) index of the original each vertex is an image of
+    shift: np.ndarray        # (n_all, D) integer image shift (vertex = original + shift * L)
+    simplices: np.ndarray    # (M, D+1) kept simplices (touching an original)
+    neighbors: np.ndarray    # (M, D+1) neighbour table within the kept set (-1: none kept)
+    volumes: np.ndarray      # (M,) simplex volumes
+    labels: np.ndarray       # (M,) Delaunay polytope of each simplex (see dtfe.topology)
+    stats: dict = field(default_factory=dict)
+
+
+def _shift_codes(D):
+    """All 3^D integer shifts in {-1, 0, 1}^D; code c = sum_d (k_d + 1) 3^d."""
+    k = np.array(np.meshgrid(*[[-1, 0, 1]] * D, indexing="ij")).reshape(D, -1).T
+    codes = ((k + 1) * 3 ** np.arange(D)).sum(axis=1)
+    order = np.argsort(codes)
+    return k[order]
+
+
+def _face_margins(x, box, tree, kth, nprobe):
+    """Margin field per axis on an nprobe^(D-1) grid over the face x_d = 0 (= x_d = L).
+
+    margin(y) = distance from the probe y to its kth-nearest particle: a few spacings in a
+    uniform region, and just across the void to the first layer of particles next to one.
+    """
+    D = x.shape[1]
+    fields = []
+    for d in range(D):
+        other = [a for a in range(D) if a != d]
+        g = [(np.arange(nprobe) + 0.5) / nprobe * box[a] for a in other]
+        Y = np.stack(np.meshgrid(*g, indexing="ij"), axis=-1).reshape(-1, D - 1)
+        probes = np.zeros((len(Y), D))
+        probes[:, other] = Y
+        r, _ = tree.query(probes, k=kth)
+        m = r[:, -1].reshape([nprobe] * (D - 1))
+        fields.append(np.minimum(m, box[d]))
+    return fields
+
+
+def _initial_images(x, box, fields, nprobe):
+    """Ghost images (original index, shift) within the face margin fields."""
+    n, D = x.shape
+    shifts = _shift_codes(D)
+    lo = np.zeros((n, D), dtype=bool)   # near x_d = 0: its image with k_d = +1 lands above L
+    hi = np.zeros((n, D), dtype=bool)   # near x_d = L: its image with k_d = -1 lands below 0
+    for d in range(D):
+        other = [a for a in range(D) if a != d]
+        cell = tuple(np.minimum((x[:, a] / box[a] * nprobe).astype(np.int64), nprobe - 1)
+                     for a in other)
+        m = fields[d][cell]
+        lo[:, d] = x[:, d] < m
+        hi[:, d] = box[d] - x[:, d] < m
+    orig, code = [], []
+    for c, k in enumerate(shifts):
+        if not k.any():
+            continue
+        sel = np.ones(n, dtype=bool)
+        for d in range(D):
+            if k[d] == 1:
+                sel &= lo[:, d]
+            elif k[d] == -1:
+                sel &= hi[:, d]
+        idx = np.flatnonzero(sel)
+        orig.append(idx)
+        code.append(np.full(idx.size, c))
+    return np.concatenate(orig), np.concatenate(code), shifts
+
+
+class _ImageSet:
+    """The growing set of vertices: originals then ghost images, keyed by (original, shift)."""
+
+    def __init__(self, x, box, shifts):
+        self.x, self.box, self.shifts = x, box, shifts
+        self.n, self.D = x.shape
+        self.ncode = len(shifts)
+        self.zero = self.ncode // 2
+        self.orig = np.arange(self.n)
+        self.code = np.full(self.n, self.zero)
+
+    def add(self, orig, code):
+        """Add images (original, shift code) not yet present; returns how many were new."""
+        key = orig * self.ncode + code
+        have = self.orig * self.ncode + self.code
+        new = np.unique(key[~np.isin(key, have)])
+        self.orig = np.concatenate([self.orig, new // self.ncode])
+        self.code = np.concatenate([self.code, new % self.ncode])
+        return new.size
+
+    def codes_of(self, k):
+        return ((k + 1) * 3 ** np.arange(self.D)).sum(axis=1)
+
+    def present(self, orig, code):
+        return np.isin(orig * self.ncode + code, self.orig * self.ncode + self.code)
+
+    def index_of(self, orig, code):
+        """Vertex indices of present images."""
+        have = self.orig * self.ncode + self.code
+        order = np.argsort(have)
+        return order[np.searchsorted(have[order], orig * self.ncode + code)]
+
+    def positions(self):
+        """Vertex positions; ghost images carry a deterministic offset of ~JITTER * L.
+
+        Measured here, Qhull takes 1.5-2x longer on a set that contains exact translates of
+        its own points (the ghosts) than on the same set with the translates offset by a few
+        1e-12 of the box; offsets of 1e-11 L remove the slowdown and change the contiguous
+        volumes of particles next to the seam by ~1e-11 L / s (< 1e-9 relative for s > L/100).
+        """
+        p = self.x[self.orig] + self.shifts[self.code] * self.box
+        g = self.code != self.zero
+        key = (self.orig[g] * self.ncode + self.code[g]).astype(np.uint64)
+        for d in range(self.D):
+            p[g, d] += JITTER * self.box[d] * _hash_unit(key * np.uint64(self.D) + np.uint64(d))
+        return p
+
+
+def _closure_error(vol, simplices, n, box, labels=None):
+    """Relative error of the summed contiguous volumes of the originals against (D+1) V_box.
+
+    With Delaunay polytopes (degenerate input) the shares are per polytope (dtfe.topology),
+    since different periodic copies of a degenerate cell may be split differently.
+    """
+    D = simplices.shape[1] - 1
+    if labels is None:
+        total = (vol * (simplices < n).sum(axis=1)).sum()
+    else:
+        v, share = polytope_vertex_shares(simplices, vol, labels)
+        total = share[v < n].sum()
+    ref = (D + 1) * np.prod(box)
+    return abs(total - ref) / ref
+
+
+def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -> PeriodicResult:
+    """Periodic Delaunay tessellation of particles x in [0, box)^D (see module docstring)."""
+    n, D = x.shape
+    tree = cKDTree(x, boxsize=box)
+    if nprobe is None:
+        nprobe = int(np.clip(round(n ** (1.0 / D)), 2, 128))
+    kth = min(int(KTH_PER_2D * 2 ** (D - 1)), n)
+    fields = _face_margins(x, box, tree, kth, nprobe)
+    m_min = min(f.min() for f in fields)
+    g_orig, g_code, shifts = _initial_images(x, box, fields, nprobe)
+    imgs = _ImageSet(x, box, shifts)
+    imgs.add(g_orig, g_code)
+    stats = {"initial_ghosts": int(imgs.orig.size - n), "rebuilds": 0, "repair_rounds": 0}
+
+    while True:
+        pts = imgs.positions()
+        t0 = time.perf_counter()
+        tri = backends.triangulate(pts, backend)
+        stats["time_tessellate"] = stats.get("time_tessellate", 0.0) + time.perf_counter() - t0
+        if len(tri.duplicates):
+            _raise_periodic_duplicates(tri.duplicates, imgs.orig)
+        S, nbr = tri.simplices, tri.neighbors
+        vol, cen, r2, flat = simplex_geometry(pts, S)
+        touches = (S < n).any(axis=1)
+        R = np.sqrt(r2)
+        with np.errstate(invalid="ignore"):
+            outside = ((cen - R[:, None] < -m_min) | (cen + R[:, None] > box + m_min)).any(axis=1)
+        cand = np.flatnonzero(touches & outside & ~flat)
+        stats["checked_spheres"] = stats.get("checked_spheres", 0) + int(cand.size)
+        inside, j1, k1 = _nearest_inside(tree, x, box, cen[cand], R[cand])
+        code = imgs.codes_of(k1)
+        # a present vertex strictly inside a sphere of its own Delaunay tessellation can only be
+        # round-off at a near-degenerate configuration; only missing images count
+        asks = inside & ~imgs.present(j1, code)
+        if not asks.any():
+            return _finish(pts, imgs, S, nbr, touches, (vol, cen, r2, flat), n, box, stats)
+        dirty = cand[asks]
+        stats["dirty"] = stats.get("dirty", 0) + int(dirty.size)
+        t0 = time.perf_counter()
+        repaired = _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty,
+                           j1[asks], code[asks], backend, max_rounds, stats)
+        stats["time_repair"] = stats.get("time_repair", 0.0) + time.perf_counter() - t0
+        if repaired is not None:
+            return repaired
+        # the local repair did not close: re-tessellate everything with the images found
+        stats["rebuilds"] += 1
+
+
+def _nearest_inside(tree, x, box, centres, radii, strict=True):
+    """For each sphere: is any periodic image strictly inside, and which is the nearest.
+
+    Returns (inside, original, shift): the nearest particle to the centre by minimum-image
+    distance and the shift of that image. This decides emptiness exactly for any radius.
+    An inside image more than one box away means the set is far too sparse for its box:
+    with ``strict`` that raises, otherwise such spheres come back with shift None-like
+    marker (inside True, shift clipped) and the caller treats them as artefacts.
+    """
+    d1, j1 = tree.query(np.mod(centres, box), k=1)
+    j1 = np.asarray(j1, dtype=np.int64).reshape(-1)
+    # "strictly inside": by more than round-off and more than the ghosts' offset (JITTER)
+    tol = np.maximum(radii * (1.0 - _INSIDE), 4.0 * JITTER * box.max())
+    inside = np.asarray(d1).reshape(-1) < radii - tol
+    k1 = np.rint((centres - x[j1]) / box).astype(np.int64)
+    far = inside & (np.abs(k1) > 1).any(axis=1)
+    if strict and far.any():
+        raise ValueError("a Delaunay sphere reaches beyond the nearest periodic images: "
+                         f"too few particles ({len(x)}) for a periodic tessellation in this box")
+    k1[~inside] = 0
+    k1 = np.clip(k1, -1, 1)
+    return (inside, j1, k1) if strict else (inside, j1, k1, far)
+
+
+def _finish(pts, imgs, S, nbr, keep, geom, n, box, stats):
+    """Restrict to the kept simplices (grown to whole Delaunay polytopes), renumbered."""
+    vol, cen, r2, flat = geom
+    labels, merged = polytope_labels(pts, S, nbr, cen, r2, flat, atol=4 * JITTER * box.max())
+    if merged:
+        hit = np.zeros(len(S), dtype=bool)
+        hit[labels[keep]] = True
+        keep = hit[labels]
+    idx = np.flatnonzero(keep)
+    new = np.full(len(S), -1, dtype=np.int64)
+    new[idx] = np.arange(idx.size)
+    nb2 = np.where(nbr[idx] >= 0, new[np.maximum(nbr[idx], 0)], -1)
+    # a polytope's label is its smallest simplex index, which is kept with it
+    return _result(pts, imgs, S[idx], nb2, vol[idx], new[labels[idx]], n, box, stats)
+
+
+def _result(pts, imgs, S, nbr, vol, labels, n, box, stats):
+    err = _closure_error(vol, S, n, box, labels)
+    stats["closure_error"] = float(err)
+    stats["ghosts"] = int(imgs.orig.size - n)
+    if err > 1e-8:
+        raise RuntimeError(f"periodic tessellation does not tile the box (relative volume "
+                           f"error {err:.2e}); please report this particle set")
+    return PeriodicResult(vertices=pts, origin=imgs.orig.copy(),
+                          shift=imgs.shifts[imgs.code].copy(), simplices=S, neighbors=nbr,
+                          volumes=vol, labels=labels, stats=stats)
+
+
+def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c,
+            backend, max_rounds, stats):
+    """Re-tessellate only the region of the offending simplices; None if it does not close.
+
+    Every candidate simplex that passes the exact emptiness test is a true periodic Delaunay
+    simplex, so passing candidates accumulate over rounds; each round re-tessellates only the
+    neighbourhood of the candidates that still fail, with the images and particles their
+    spheres asked for. The repair is complete when the clean and accepted simplices tile the
+    torus (closure test), which is exact because true Delaunay simplices never overlap.
+    """
+    from .locate import OUTSIDE, UNKNOWN, locate
+    n, D = x.shape
+    nbefore = imgs.orig.size
+    imgs.add(seed_o, seed_c)
+    clean = touches.copy()
+    clean[dirty] = False
+    clean_idx = np.flatnonzero(clean)
+    # candidates equal to a clean simplex have their centroid inside it and are filtered out
+    # by the cavity test below; only repeats of already accepted ones need a key test
+    have_keys = _simplex_keys(np.empty((0, D + 1), dtype=np.int64))
+    total = (vol[clean_idx] * (S[clean_idx] < n).sum(axis=1)).sum()
+    target = (D + 1) * np.prod(box)
+    d0_tree = cKDTree(pts)
+    v2s = np.zeros(len(pts), dtype=np.int64)
+    v2s[S.ravel()] = np.repeat(np.arange(len(S)), D + 1)
+    max_steps = 1024
+    clean_hash = None
+    ring = nbr[dirty].ravel() if USE_RING else np.empty(0, dtype=np.int64)
+    region = np.unique(np.concatenate([S[dirty].ravel(), S[ring[ring >= 0]].ravel(),
+                                       np.arange(nbefore, imgs.orig.size)]))
+    accepted, acc_vol = [], []
+    closed = False
+    for _ in range(max_rounds):
+        stats["repair_rounds"] += 1
+        stats.setdefault("region_sizes", []).append(int(region.size))
+        allpts = imgs.positions()
+        local = backends.triangulate(allpts[region], backend)
+        if len(local.duplicates):
+            _raise_periodic_duplicates(region[local.duplicates], imgs.orig)
+        LS = region[local.simplices]
+        cand = np.flatnonzero((LS < n).any(axis=1))
+        # only candidates in the offending region: centroid not inside a clean simplex
+        cg = allpts[LS[cand]].mean(axis=1)
+        _, near = d0_tree.query(cg)
+        where, _ = locate(pts, S, nbr, cg, v2s[near], max_steps)
+        undecided = where == UNKNOWN
+        if undecided.any():
+            # the walk could not decide (round-off in thin void simplices): keep those
+            # candidates unless they repeat a clean simplex
+            u = cand[undecided]
+            if clean_hash is None:
+                clean_hash = np.sort(_simplex_hash(S[clean_idx]))
+            h = _simplex_hash(LS[u])
+            pos = np.minimum(np.searchsorted(clean_hash, h), clean_hash.size - 1)
+            rep = clean_hash[pos] == h
+            where[np.flatnonzero(undecided)[rep]] = clean_idx[0] if clean_idx.size else 0
+            where[np.flatnonzero(undecided)[~rep]] = OUTSIDE
+        cand = cand[(where < 0) | ~clean[np.maximum(where, 0)]]
+        if len(have_keys):
+            cand = cand[~np.isin(_simplex_keys(LS[cand]), have_keys)]
+        cv, cc, cr2, cflat = simplex_geometry(allpts, LS[cand])
+        cand, cv, cc, cR = cand[~cflat], cv[~cflat], cc[~cflat], np.sqrt(cr2[~cflat])
+        inside, j1, k1, far = _nearest_inside(tree, x, box, cc, cR, strict=False)
+        ok = ~inside
+        accepted.append(LS[cand[ok]])
+        acc_vol.append(cv[ok])
+        have_keys = np.concatenate([have_keys, _simplex_keys(LS[cand[ok]])])
+        total += (cv[ok] * (LS[cand[ok]] < n).sum(axis=1)).sum()
+        if abs(total - target) <= 1e-9 * target:
+            closed = True
+            break
+        fix = inside & ~far
+        if not fix.any():
+            break
+        fo, fc = j1[fix], imgs.codes_of(k1[fix])
+        have = imgs.present(fo, fc)
+        nimg = imgs.orig.size
+        imgs.add(fo[~have], fc[~have])
+        # next region: the failing candidates, their neighbours in this local tessellation,
+        # the particles and images their spheres asked for
+        bad = cand[fix]
+        lnb = local.neighbors[bad].ravel()
+        region = np.unique(np.concatenate([LS[bad].ravel(), LS[lnb[lnb >= 0]].ravel(),
+                                           imgs.index_of(fo[have], fc[have]),
+                                           np.arange(nimg, imgs.orig.size)]))
+    stats["repair_added"] = int(imgs.orig.size - nbefore)
+    if not closed:
+        stats["failed_repairs"] = stats.get("failed_repairs", 0) + 1
+        return None
+    final_pts = imgs.positions()
+    acc = np.concatenate(accepted)
+    S_final = np.concatenate([S[clean_idx], acc])
+    v_final = np.concatenate([vol[clean_idx], np.concatenate(acc_vol)])
+    # neighbours: keep Qhull's between clean simplices, match the remaining faces
+    new = np.full(len(S), -1, dtype=np.int64)
+    new[clean_idx] = np.arange(clean_idx.size)
+    nb = np.where(nbr[clean_idx] >= 0, new[np.maximum(nbr[clean_idx], 0)], -1)
+    nb_final = np.concatenate([nb, np.full(acc.shape, -1, dtype=np.int64)])
+    open_rows, open_k = np.nonzero(nb_final < 0)
+    nb_final[open_rows, open_k] = match_faces(S_final, open_rows, open_k)
+    labels, _ = polytope_labels(final_pts, S_final, nb_final, atol=4 * JITTER * box.max())
+    return _result(final_pts, imgs, S_final, nb_final, v_final, labels, n, box, stats)
+
+
+def _simplex_hash(S):
+    """A 64-bit hash of each simplex's sorted vertex tuple (collisions ~ 1e-19 per pair)."""
+    s = np.sort(S, axis=1).astype(np.uint64)
+    h = np.zeros(len(s), dtype=np.uint64)
+    for c in range(s.shape[1]):
+        h = _hash_unit_bits(h ^ s[:, c])
+    return h
+
+
+def _hash_unit_bits(k):
+    with np.errstate(over="ignore"):
+        z = k + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return z ^ (z >> np.uint64(31))
+
+
+def _simplex_keys(S):
+    """A hashable row key for each simplex (sorted vertex tuple) as a 1D structured array."""
+    s = np.sort(S, axis=1).astype(np.int64)
+    return np.ascontiguousarray(s).view([("", np.int64)] * s.shape[1]).ravel()
+
+
+def _raise_periodic_duplicates(dup, orig):
+    from .validate import raise_duplicates
+    raise_duplicates(orig[np.asarray(dup)])

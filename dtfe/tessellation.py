@@ -1,0 +1,239 @@
+"""The Delaunay tessellation of a particle set and the DTFE estimates built on it.
+
+Seed ch. 7.2.2. With W_i the contiguous Voronoi volume of particle i (the summed volume of
+the Delaunay simplices having i as a vertex, eq. 7.3), the DTFE density is
+
+    rho_i = (D + 1) m_i / W_i                                           (eq. 7.4)
+
+and any particle field f is interpolated linearly inside each simplex,
+
+    f(x) = f(x_0) + (grad f)_simplex . (x - x_0)                        (eq. 7.5)
+
+Boundaries. In a periodic box (``box`` given) there is no boundary: the tessellation is that
+of all periodic images (see dtfe.periodic). For an open set the particles on the convex hull
+have unbounded Voronoi cells, so their W_i and density are undefined: we return NaN for them
+and flag them in ``on_hull`` (the convention of Schaap 2007 and of the DTFE public code, which
+leave hull particles out); interpolation outside the convex hull gives NaN. Interior
+particles next to the hull get their correct contiguous volume, but the density there is
+still biased low where the sample itself ends.
+
+Degenerate input (lattices; cospherical vertices) is handled by merging cospherical simplices
+into Delaunay polytopes (dtfe.topology), so the result does not depend on Qhull's arbitrary
+split of such cells, and a lattice gets the exact density.
+
+Units: whatever the positions and masses are in; rho in mass / length^D.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import backends, validate
+from .geometry import linear_gradients, simplex_geometry, volume_gradients
+from .locate import UNKNOWN, locate, scan
+from .periodic import periodic_tessellation
+from .topology import polytope_labels, polytope_vertex_shares
+
+
+class Tessellation:
+    """Delaunay tessellation of particle positions, open or periodic.
+
+    Parameters
+    ----------
+    positions : (N, D) array, D = 2 or 3.
+    box : None (open set) or the periodic box side lengths (scalar for a cube); particles
+        must lie in [0, L).
+    backend : "qhull" (scipy.spatial.Delaunay, default and reference) or "cgal".
+
+    Attributes
+    ----------
+    n, ndim, box, backend
+    vertices : (n_all, D) positions of the tessellation's vertices: the N particles first,
+        then (periodic only) ghost images.
+    origin : (n_all,) the particle each vertex is (an image of).
+    simplices : (M, D+1) vertex indices of the simplices; for a periodic box, those touching a
+        particle (each simplex across the seam appears once per particle it touches).
+    neighbors : (M, D+1) simplex opposite each vertex, -1 on the hull / outside the kept set.
+    volumes : (M,) simplex volumes.
+    on_hull : (N,) True for particles on the convex hull (open sets only).
+    contiguous_volumes : (N,) W_i (NaN on the hull).
+    stats : dict of numbers describing the build (ghost counts, repairs, degeneracies).
+    """
+
+    def __init__(self, positions, box=None, backend: str = "qhull"):
+        if backend not in backends.BACKENDS:
+            raise ValueError(f"unknown tessellation backend {backend!r}; valid names: "
+                             f"{list(backends.BACKENDS)}")
+        x, _, b = validate.particle_set(positions, None, box)
+        self.n, self.ndim = x.shape
+        self.box = b
+        self.backend = backend
+        self.stats: dict = {}
+        self.on_hull = np.zeros(self.n, dtype=bool)
+        if b is None:
+            tri = backends.triangulate(x, backend)
+            if len(tri.duplicates):
+                validate.raise_duplicates(tri.duplicates)
+            self.vertices = x
+            self.origin = np.arange(self.n)
+            self.simplices = tri.simplices
+            self.neighbors = tri.neighbors
+            self.on_hull[tri.hull_vertices] = True
+            vol, cen, r2, flat = simplex_geometry(self.vertices, self.simplices)
+            labels, _ = polytope_labels(x, self.simplices, self.neighbors, cen, r2, flat)
+        else:
+            res = periodic_tessellation(x, b, backend)
+            self.vertices = res.vertices
+            self.origin = res.origin
+            self.simplices = res.simplices
+            self.neighbors = res.neighbors
+            self.stats.update(res.stats)
+            vol, labels = res.volumes, res.labels
+        self.volumes = vol
+        self.polytope = labels
+        self.stats["degenerate_simplices"] = int((np.bincount(labels) > 1).sum())
+        v, share = polytope_vertex_shares(self.simplices, vol, labels)
+        own = v < self.n
+        W = np.bincount(v[own], weights=share[own], minlength=self.n)
+        W[self.on_hull] = np.nan
+        self.contiguous_volumes = W
+        self._tree = None
+
+    # ------------------------------------------------------------------ estimates
+    def density(self, masses) -> np.ndarray:
+        """DTFE density rho_i = (D+1) m_i / W_i (eq. 7.4); NaN on the convex hull."""
+        m = validate.as_masses(masses, self.n)
+        return (self.ndim + 1) * m / self.contiguous_volumes
+
+    def vertex_values(self, values) -> np.ndarray:
+        """Per-particle values expanded to all vertices (ghosts take their original's)."""
+        f = np.asarray(values, dtype=np.float64)
+        if f.shape[0] != self.n:
+            raise ValueError(f"need one value per particle ({self.n}); got shape {f.shape}")
+        return f[self.origin]
+
+    def simplex_gradients(self, values) -> np.ndarray:
+        """Linear gradient of a particle field in every simplex, (M, D) (eq. 7.5)."""
+        return linear_gradients(self.vertices, self.simplices, self.vertex_values(values))
+
+    def volume_gradients(self) -> np.ndarray:
+        """dV_s/dx_k for each vertex k of each simplex s, (M, D+1, D).
+
+        Each vector has length (area of the face opposite k)/D and points from that face to k.
+        """
+        return volume_gradients(self.vertices, self.simplices)
+
+    # ------------------------------------------------------------------ interpolation
+    def locate(self, points):
+        """Simplex index (-1 outside) and barycentric weights for each query point."""
+        X = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, self.ndim)
+        if not np.isfinite(X).all():
+            raise ValueError("query points contain NaN or inf")
+        if self.box is not None:
+            X = np.mod(X, self.box)
+        if self._tree is None:
+            self._tree = cKDTree(self.vertices)
+            v2s = np.zeros(len(self.vertices), dtype=np.int64)  # unused ghosts: any start
+            v2s[self.simplices.ravel()] = np.repeat(np.arange(len(self.simplices)), self.ndim + 1)
+            self._v2s = v2s
+        _, near = self._tree.query(X)
+        max_steps = 64 + 8 * int(len(self.simplices) ** (1.0 / self.ndim))
+        s, bary = locate(self.vertices, self.simplices, self.neighbors, X,
+                         self._v2s[near], max_steps)
+        # Undecided walks, and in a periodic box walks that left the kept simplices (their
+        # union is not convex), are settled by testing every simplex; a point of the box that
+        # lies in a simplex kept only as a shifted copy is found at its shifted position.
+        lost = np.flatnonzero((s == UNKNOWN) | ((s < 0) & (self.box is not None)))
+        if lost.size:
+            s[lost], bary[lost] = scan(self.vertices, self.simplices, X[lost])
+        if self.box is not None:
+            for k in np.array(np.meshgrid(*[[-1, 0, 1]] * self.ndim)).reshape(self.ndim, -1).T:
+                lost = np.flatnonzero(s < 0)
+                if lost.size == 0:
+                    break
+                if k.any():
+                    s[lost], bary[lost] = scan(self.vertices, self.simplices,
+                                               X[lost] + k * self.box)
+        return s, bary
+
+    def interpolate(self, values, points) -> np.ndarray:
+        """Linear DTFE interpolation (eq. 7.5) of a particle field at arbitrary points.
+
+        ``values`` has shape (N,) or (N, k); NaN outside the convex hull (open sets).
+        """
+        f = self.vertex_values(values)
+        s, bary = self.locate(points)
+        idx = self.simplices[np.maximum(s, 0)]
+        if f.ndim == 1:
+            out = (f[idx] * bary).sum(axis=1)
+        else:
+            out = np.einsum("qk,qkc->qc", bary, f[idx])
+        out[s < 0] = np.nan
+        return out
+
+    def density_field(self, masses, points) -> np.ndarray:
+        """DTFE density interpolated at arbitrary points."""
+        return self.interpolate(self.density(masses), points)
+
+    def grid(self, values, shape, lo=None, hi=None) -> np.ndarray:
+        """Interpolate a particle field at the cell centres of a regular grid.
+
+        ``shape`` gives the cells per axis; the grid spans [lo, hi] (default: the periodic box,
+        or the bounding box of the particles). Returns an array of ``shape``.
+        """
+        lo, hi = self._extent(lo, hi)
+        axes = [lo[d] + (np.arange(shape[d]) + 0.5) * (hi[d] - lo[d]) / shape[d]
+                for d in range(self.ndim)]
+        X = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, self.ndim)
+        return self.interpolate(values, X).reshape(tuple(shape))
+
+    def slice(self, values, axis: int = 2, at: float | None = None, resolution=(256, 256),
+              lo=None, hi=None):
+        """Zero-thickness planar slice of a 3D field through x_axis = at.
+
+        Returns (image, extent): image[i, j] at the centre of pixel (i, j) of the two remaining
+        axes in increasing order; extent = (lo0, hi0, lo1, hi1) for matplotlib's imshow (use
+        image.T with origin="lower").
+        """
+        if self.ndim != 3:
+            raise ValueError("slice() is for 3D tessellations; use grid() in 2D")
+        lo, hi = self._extent(lo, hi)
+        if at is None:
+            at = 0.5 * (lo[axis] + hi[axis])
+        other = [a for a in range(3) if a != axis]
+        u = lo[other[0]] + (np.arange(resolution[0]) + 0.5) * (hi[other[0]] - lo[other[0]]) / resolution[0]
+        v = lo[other[1]] + (np.arange(resolution[1]) + 0.5) * (hi[other[1]] - lo[other[1]]) / resolution[1]
+        U, V = np.meshgrid(u, v, indexing="ij")
+        X = np.empty((U.size, 3))
+        X[:, other[0]], X[:, other[1]], X[:, axis] = U.ravel(), V.ravel(), at
+        img = self.interpolate(values, X).reshape(resolution)
+        return img, (lo[other[0]], hi[other[0]], lo[other[1]], hi[other[1]])
+
+    def _extent(self, lo, hi):
+        if lo is None:
+            lo = np.zeros(self.ndim) if self.box is not None else self.vertices[:self.n].min(axis=0)
+        if hi is None:
+            hi = self.box if self.box is not None else self.vertices[:self.n].max(axis=0)
+        return np.broadcast_to(np.asarray(lo, float), (self.ndim,)), \
+            np.broadcast_to(np.asarray(hi, float), (self.ndim,))
+
+    # ------------------------------------------------------------------ topology
+    def edges(self) -> np.ndarray:
+        """Unique Delaunay edges between particles, (E, 2) with i < j (periodic: by origin)."""
+        D1 = self.ndim + 1
+        a, b = np.triu_indices(D1, k=1)
+        pa = self.origin[self.simplices[:, a]].ravel()
+        pb = self.origin[self.simplices[:, b]].ravel()
+        lo, hi = np.minimum(pa, pb), np.maximum(pa, pb)
+        key = np.unique(lo * self.n + hi)
+        return np.stack([key // self.n, key % self.n], axis=1)
+
+
+def density(positions, masses, box=None, backend: str = "qhull") -> np.ndarray:
+    """DTFE density at the particles, rho_i = (D+1) m_i / W_i (seed eq. 7.4).
+
+    positions (N, D), masses (N,) or scalar, box None (open; NaN on the convex hull) or the
+    periodic side lengths. Units: mass / length^D of the inputs.
+    """
+    m = validate.as_masses(masses, np.shape(positions)[0])
+    return Tessellation(positions, box=box, backend=backend).density(m)
