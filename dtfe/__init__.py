@@ -9,6 +9,8 @@ Standalone: knows nothing of the hydro core.
     >>> img, extent = tess.slice(rho, axis=2, at=0.5, resolution=(200, 200))
 """
 from .backends import BACKENDS, cgal_available
+from .mesh import XdmfSeriesWriter, read_xdmf_series, to_meshio, write_vtu
 from .tessellation import Tessellation, density
 
-__all__ = ["Tessellation", "density", "BACKENDS", "cgal_available"]
+__all__ = ["Tessellation", "density", "BACKENDS", "cgal_available", "to_meshio", "write_vtu",
+           "XdmfSeriesWriter", "read_xdmf_series"]

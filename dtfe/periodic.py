@@ -282,8 +282,10 @@ def _result(pts, imgs, S, nbr, vol, labels, n, box, stats):
     stats["closure_error"] = float(err)
     stats["ghosts"] = int(imgs.orig.size - n)
     if err > 1e-8:
-        raise RuntimeError(f"periodic tessellation does not tile the box (relative volume "
-                           f"error {err:.2e}); please report this particle set")
+        raise ValueError(f"the periodic tessellation of {n} particles does not tile the box "
+                         f"(relative volume error {err:.2e}): too few particles for a periodic "
+                         "tessellation in this box (images beyond the neighbouring boxes would "
+                         "be needed); use more particles. If the set is large, please report it.")
     return PeriodicResult(vertices=pts, origin=imgs.orig.copy(),
                           shift=imgs.shifts[imgs.code].copy(), simplices=S, neighbors=nbr,
                           volumes=vol, labels=labels, stats=stats)

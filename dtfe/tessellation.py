@@ -105,6 +105,11 @@ class Tessellation:
         m = validate.as_masses(masses, self.n)
         return (self.ndim + 1) * m / self.contiguous_volumes
 
+    def write_vtu(self, path, point_data=None, cell_data=None):
+        """Write the tessellation for ParaView (see dtfe.mesh.write_vtu)."""
+        from .mesh import write_vtu
+        return write_vtu(path, self, point_data, cell_data)
+
     def vertex_values(self, values) -> np.ndarray:
         """Per-particle values expanded to all vertices (ghosts take their original's)."""
         f = np.asarray(values, dtype=np.float64)
@@ -170,6 +175,20 @@ class Tessellation:
             out = np.einsum("qk,qkc->qc", bary, f[idx])
         out[s < 0] = np.nan
         return out
+
+    def integrate(self, values) -> float:
+        """Exact integral of the linear interpolant of a particle field (eq. 7.5).
+
+        Over the periodic box, or over the convex hull of an open set (where hull particles
+        need finite values). Each periodic simplex is counted once: a copy kept for k of its
+        D+1 particles carries weight k / (D+1).
+        """
+        f = self.vertex_values(values)
+        mean = f[self.simplices].mean(axis=1)
+        if self.box is None:
+            return float((self.volumes * mean).sum())
+        w = (self.simplices < self.n).sum(axis=1) / (self.ndim + 1)
+        return float((self.volumes * mean * w).sum())
 
     def density_field(self, masses, points) -> np.ndarray:
         """DTFE density interpolated at arbitrary points."""

@@ -1,0 +1,227 @@
+"""DTFE: periodic tessellation correctness, the DTFE identities, interpolation, backends."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import Delaunay
+
+import dtfe
+from dtfe.geometry import simplex_geometry, volume_gradients
+from estimator_contract import DensityEstimatorContract, clustered, lattice
+
+
+class TestDTFEContract(DensityEstimatorContract):
+    # DTFE is exact on a lattice (dtfe.topology merges the cospherical cells); the periodic
+    # ghosts carry an offset of 1e-11 of the box (dtfe.periodic.JITTER), which moves contiguous
+    # volumes by ~1e-11 L / spacing ~ 1e-10: that, not round-off, sets both tolerances.
+    lattice_rtol = 1e-8
+    invariance_rtol = 1e-8
+
+    def estimate(self, positions, masses, box):
+        return dtfe.density(positions, masses, box=box)
+
+
+def reference_volumes(x, box=1.0):
+    """Contiguous Voronoi volumes from the tessellation of all 3^D periodic images (exact)."""
+    n, D = x.shape
+    shifts = np.array(np.meshgrid(*[[0, -1, 1]] * D, indexing="ij")).reshape(D, -1).T
+    P = np.vstack([x + k * box for k in shifts])
+    S = Delaunay(P).simplices
+    E = P[S[:, 1:]] - P[S[:, :1]]
+    V = np.abs(np.linalg.det(E)) / (6.0 if D == 3 else 2.0)
+    return np.bincount(S.ravel(), np.repeat(V, D + 1), minlength=len(P))[:n]
+
+
+def sheet(n, rng, ndim=3, sigma=0.02):
+    x = rng.random((n, ndim))
+    x[:, -1] = np.mod(0.5 + sigma * rng.standard_normal(n), 1.0)
+    return x
+
+
+def filament(n, rng, sigma=0.02):
+    x = rng.random((n, 3))
+    x[:, :2] = np.mod(0.5 + sigma * rng.standard_normal((n, 2)), 1.0)
+    return x
+
+
+@pytest.mark.parametrize("kind", ["uniform", "sheet", "filament", "clumps", "uniform2d",
+                                  "sheet2d"])
+def test_periodic_volumes_match_all_images(kind):
+    """Ghosts from the verified margin give the same tessellation as all 3^D images."""
+    rng = np.random.default_rng(7)
+    n = 1200
+    x = {"uniform": lambda: rng.random((n, 3)), "sheet": lambda: sheet(n, rng),
+         "filament": lambda: filament(n, rng), "clumps": lambda: clustered(n, rng),
+         "uniform2d": lambda: rng.random((n, 2)), "sheet2d": lambda: sheet(n, rng, 2)}[kind]()
+    tess = dtfe.Tessellation(x, box=1.0)
+    W = tess.contiguous_volumes
+    # exact up to the 1e-11 L offset of the ghost images (see TestDTFEContract)
+    assert np.abs(W / reference_volumes(x) - 1.0).max() < 1e-8
+    # the kept simplices tile the box: sum_i W_i = (D+1) V_box
+    D = x.shape[1]
+    assert abs(W.sum() / (D + 1) - 1.0) < 1e-12
+    # clustered sets need far fewer ghosts than replicating the box (26 N in 3D)
+    assert tess.stats["ghosts"] < 2 * n
+
+
+def test_volume_identity_and_mass_integral():
+    """sum_i m_i / rho_i = V_box and the interpolated field integrates to the total mass."""
+    rng = np.random.default_rng(3)
+    x = clustered(3000, rng)
+    m = 0.2 + rng.random(len(x))
+    tess = dtfe.Tessellation(x, box=1.0)
+    rho = tess.density(m)
+    D = 3
+    # eq. 7.4: m_i / rho_i = W_i / (D+1), and the W_i tile the box D+1 times
+    assert abs((m / rho).sum() - 1.0) < 1e-12
+    # integral of the linear interpolant of rho = sum_s V_s <rho>_s = sum_i rho_i W_i/(D+1)
+    assert abs(tess.integrate(rho) / m.sum() - 1.0) < 1e-12
+    # midpoint sampling on a grid converges to the same integral
+    grid = tess.grid(rho, (48, 48, 48))
+    assert not np.isnan(grid).any()
+    assert abs(grid.mean() / m.sum() - 1.0) < 0.02
+
+
+@pytest.mark.parametrize("ndim", [2, 3])
+def test_open_lattice_interior_exact_and_hull_flagged(ndim):
+    x = lattice(8, ndim)
+    tess = dtfe.Tessellation(x)
+    rho = tess.density(np.full(len(x), 1.0 / len(x)))
+    inner = ~tess.on_hull
+    # degenerate Delaunay cells merged into polytopes: interior density is exact
+    assert np.abs(rho[inner] - 1.0).max() < 1e-12
+    # hull particles have unbounded Voronoi cells: NaN, never a silently wrong number
+    assert np.isnan(rho[tess.on_hull]).all()
+    assert tess.on_hull.sum() == len(x) - 6 ** ndim
+    assert tess.stats["degenerate_simplices"] > 0
+
+
+def test_linear_field_interpolated_exactly():
+    """Linear interpolation inside simplices reproduces a linear field (eq. 7.5)."""
+    rng = np.random.default_rng(4)
+    x = rng.random((2000, 3))
+    a, b = np.array([0.3, -1.2, 2.0]), 0.7
+    f = x @ a + b
+    tess = dtfe.Tessellation(x)
+    q = 0.2 + 0.6 * rng.random((500, 3))
+    assert np.abs(tess.interpolate(f, q) - (q @ a + b)).max() < 1e-10
+    g = tess.simplex_gradients(f)
+    assert np.abs(g - a).max() < 1e-7
+    # outside the convex hull: NaN
+    assert np.isnan(tess.interpolate(f, np.array([[1.5, 0.5, 0.5]]))).all()
+
+
+def test_periodic_interpolation_across_seam():
+    rng = np.random.default_rng(8)
+    x = clustered(1500, rng)
+    m = np.ones(len(x))
+    tess = dtfe.Tessellation(x, box=1.0)
+    rho = tess.density(m)
+    q = rng.random((400, 3))
+    # the field is periodic: a point and its image one box away get the same value
+    v0 = tess.interpolate(rho, q)
+    v1 = tess.interpolate(rho, q + np.array([1.0, -1.0, 2.0]))
+    assert not np.isnan(v0).any()
+    assert np.allclose(v0, v1, rtol=1e-12)
+    # at the particles the interpolant returns the particle values
+    assert np.allclose(tess.interpolate(rho, x), rho, rtol=1e-9)
+
+
+@pytest.mark.parametrize("ndim", [2, 3])
+def test_volume_gradients_match_finite_differences(ndim):
+    rng = np.random.default_rng(9)
+    P = rng.random((ndim + 1, ndim))
+    S = np.arange(ndim + 1)[None, :]
+    G = volume_gradients(P, S)[0]
+    h = 1e-6
+    for k in range(ndim + 1):
+        for d in range(ndim):
+            Pp, Pm = P.copy(), P.copy()
+            Pp[k, d] += h
+            Pm[k, d] -= h
+            fd = (simplex_geometry(Pp, S)[0][0] - simplex_geometry(Pm, S)[0][0]) / (2 * h)
+            assert abs(fd - G[k, d]) < 1e-8
+    # sum over vertices vanishes (translation invariance): the momentum identity of ch. 7.4
+    assert np.abs(G.sum(axis=0)).max() < 1e-15
+
+
+def test_open_density_matches_qhull_by_hand():
+    rng = np.random.default_rng(1)
+    x = rng.random((500, 3))
+    m = 1.0 + rng.random(500)
+    tri = Delaunay(x)
+    E = x[tri.simplices[:, 1:]] - x[tri.simplices[:, :1]]
+    V = np.abs(np.linalg.det(E)) / 6.0
+    W = np.bincount(tri.simplices.ravel(), np.repeat(V, 4), minlength=500)
+    rho = dtfe.density(x, m)
+    inner = ~np.isin(np.arange(500), np.unique(tri.convex_hull))
+    assert np.allclose(rho[inner], 4 * m[inner] / W[inner], rtol=1e-13)
+
+
+@pytest.mark.skipif(not dtfe.cgal_available(), reason="optional CGAL bindings not installed")
+@pytest.mark.parametrize("ndim", [2, 3])
+def test_cgal_backend_identical_densities(ndim):
+    rng = np.random.default_rng(12)
+    x = rng.random((3000, ndim))
+    m = rng.random(3000) + 0.5
+    for box in (None, 1.0):
+        a = dtfe.density(x, m, box=box, backend="qhull")
+        b = dtfe.density(x, m, box=box, backend="cgal")
+        ok = ~np.isnan(a)
+        assert (np.isnan(a) == np.isnan(b)).all()
+        assert np.allclose(a[ok], b[ok], rtol=1e-12)
+
+
+def test_unknown_backend():
+    with pytest.raises(ValueError, match="qhull"):
+        dtfe.Tessellation(np.random.default_rng(0).random((50, 3)), backend="voro")
+
+
+def test_mesh_export_roundtrip(tmp_path):
+    import meshio
+    rng = np.random.default_rng(6)
+    x = rng.random((600, 3))
+    tess = dtfe.Tessellation(x, box=1.0)
+    rho = tess.density(np.ones(600))
+    vel = rng.standard_normal((600, 3))
+    path = tess.write_vtu(tmp_path / "t.vtu", point_data={"density": rho, "velocity": vel},
+                          cell_data={"gradient": tess.simplex_gradients(rho)})
+    mesh = meshio.read(path)
+    cells = mesh.cells_dict["tetra"]
+    # one copy of every simplex: the exported cells tile the box once
+    P = mesh.points[cells]
+    V = np.abs(np.linalg.det(P[:, 1:] - P[:, :1])) / 6.0
+    assert abs(V.sum() - 1.0) < 1e-12
+    assert np.allclose(mesh.cell_data["volume"][0], V, rtol=1e-10)
+    owner = mesh.point_data["particle"]
+    assert np.allclose(mesh.point_data["density"], rho[owner])
+    assert np.allclose(mesh.point_data["velocity"], vel[owner])
+    orig = mesh.point_data["ghost"] == 0
+    assert np.allclose(mesh.points[orig], x[owner[orig]])
+    assert len(np.unique(owner[orig])) == 600
+
+
+def test_xdmf_series_roundtrip(tmp_path):
+    rng = np.random.default_rng(10)
+    frames = []
+    with dtfe.XdmfSeriesWriter(tmp_path / "run.xdmf") as w:
+        for k in range(3):
+            x = rng.random((300 + 50 * k, 3))
+            tess = dtfe.Tessellation(x, box=1.0)
+            rho = tess.density(np.ones(len(x)))
+            w.add(0.1 * k, tess, point_data={"density": rho})
+            frames.append((x, rho, dtfe.to_meshio(tess, {"density": rho})))
+    back = dtfe.read_xdmf_series(tmp_path / "run.xdmf")
+    assert len(back) == 3
+    for (t, pts, cells, pd, cd), (x, rho, ref), k in zip(back, frames, range(3)):
+        assert t == pytest.approx(0.1 * k)
+        assert np.array_equal(pts, ref.points)
+        assert np.array_equal(cells[0].data, ref.cells[0].data)
+        assert np.allclose(pd["density"], ref.point_data["density"])
+        assert np.allclose(cd["volume"][0], ref.cell_data["volume"][0])
+
+
+def test_too_sparse_periodic_set_is_refused():
+    x = np.array([[0.1, 0.1, 0.1], [0.6, 0.2, 0.3], [0.3, 0.7, 0.2], [0.2, 0.3, 0.8]])
+    with pytest.raises(ValueError, match="too few particles"):
+        dtfe.density(x, np.ones(4), box=1.0)
