@@ -157,15 +157,21 @@ class _ImageSet:
         order = np.argsort(have)
         return order[np.searchsorted(have[order], orig * self.ncode + code)]
 
-    def positions(self):
-        """Vertex positions; ghost images carry a deterministic offset of ~JITTER * L.
+    def positions(self, jitter=False):
+        """Vertex positions: exact images, or (``jitter``) with a tiny offset for Qhull.
 
         Measured here, Qhull takes 1.5-2x longer on a set that contains exact translates of
         its own points (the ghosts) than on the same set with the translates offset by a few
-        1e-12 of the box; offsets of 1e-11 L remove the slowdown and change the contiguous
-        volumes of particles next to the seam by ~1e-11 L / s (< 1e-9 relative for s > L/100).
+        1e-12 of the box. So Qhull gets the ghosts offset by a deterministic ~JITTER * L, and
+        all geometry (volumes, gradients, spheres) is computed from the exact images: the
+        connectivity is that of the exact set unless five points are cospherical to ~1e-11 L
+        (then both choices are Delaunay to that precision), and the copies of a simplex across
+        the seam are exact translates, so identities like zero force at uniform pressure hold
+        to round-off.
         """
         p = self.x[self.orig] + self.shifts[self.code] * self.box
+        if not jitter:
+            return p
         g = self.code != self.zero
         key = (self.orig[g] * self.ncode + self.code[g]).astype(np.uint64)
         for d in range(self.D):
@@ -206,7 +212,7 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -
     while True:
         pts = imgs.positions()
         t0 = time.perf_counter()
-        tri = backends.triangulate(pts, backend)
+        tri = backends.triangulate(imgs.positions(jitter=True), backend)
         stats["time_tessellate"] = stats.get("time_tessellate", 0.0) + time.perf_counter() - t0
         if len(tri.duplicates):
             _raise_periodic_duplicates(tri.duplicates, imgs.orig)
@@ -327,7 +333,7 @@ def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c
         stats["repair_rounds"] += 1
         stats.setdefault("region_sizes", []).append(int(region.size))
         allpts = imgs.positions()
-        local = backends.triangulate(allpts[region], backend)
+        local = backends.triangulate(imgs.positions(jitter=True)[region], backend)
         if len(local.duplicates):
             _raise_periodic_duplicates(region[local.duplicates], imgs.orig)
         LS = region[local.simplices]

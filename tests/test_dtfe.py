@@ -11,11 +11,10 @@ from estimator_contract import DensityEstimatorContract, clustered, lattice
 
 
 class TestDTFEContract(DensityEstimatorContract):
-    # DTFE is exact on a lattice (dtfe.topology merges the cospherical cells); the periodic
-    # ghosts carry an offset of 1e-11 of the box (dtfe.periodic.JITTER), which moves contiguous
-    # volumes by ~1e-11 L / spacing ~ 1e-10: that, not round-off, sets both tolerances.
-    lattice_rtol = 1e-8
-    invariance_rtol = 1e-8
+    # DTFE is exact on a lattice (dtfe.topology merges the cospherical cells) and independent
+    # of order and seam position; only round-off in summing ~27 simplex volumes remains.
+    lattice_rtol = 1e-12
+    invariance_rtol = 1e-12
 
     def estimate(self, positions, masses, box):
         return dtfe.density(positions, masses, box=box)
@@ -55,8 +54,8 @@ def test_periodic_volumes_match_all_images(kind):
          "uniform2d": lambda: rng.random((n, 2)), "sheet2d": lambda: sheet(n, rng, 2)}[kind]()
     tess = dtfe.Tessellation(x, box=1.0)
     W = tess.contiguous_volumes
-    # exact up to the 1e-11 L offset of the ghost images (see TestDTFEContract)
-    assert np.abs(W / reference_volumes(x) - 1.0).max() < 1e-8
+    # the same simplices: volumes agree to round-off
+    assert np.abs(W / reference_volumes(x) - 1.0).max() < 1e-12
     # the kept simplices tile the box: sum_i W_i = (D+1) V_box
     D = x.shape[1]
     assert abs(W.sum() / (D + 1) - 1.0) < 1e-12
