@@ -1,0 +1,57 @@
+"""The estimator interface of the hydro core.
+
+An estimator turns particle positions and masses into what the one Lagrangian equation of
+motion (hydro.forces) needs:
+
+- ``rho``: the density at each particle,
+- ``jacobian``: the sparse d rho_j / d x_i (hydro.jacobian.Jacobian),
+- ``pairs``: the neighbour pairs on which artificial viscosity acts, each with the separation
+  x_i - x_j (minimum image) and an antisymmetric pair vector B_ij that plays the role of
+  m_i m_j grad_i Wbar_ij in SPH (seed eq. 3.2),
+- ``h``: a resolution length per particle for the Courant condition and the viscosity's mu_ij.
+
+A new estimator is one new ``compute``; the hydro core does not change.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..jacobian import Jacobian
+
+
+@dataclass
+class PairSet:
+    i: np.ndarray       # (P,) first particle of each pair
+    j: np.ndarray       # (P,) second particle (i != j, each unordered pair once)
+    dx: np.ndarray      # (P, D) x_i - x_j, minimum image
+    vec: np.ndarray     # (P, D) pair vector B_ij = -B_ji (central, pointing from i to j)
+
+    @property
+    def n(self) -> int:
+        return self.i.size
+
+
+@dataclass
+class DensityResult:
+    rho: np.ndarray
+    jacobian: Jacobian
+    pairs: PairSet
+    h: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+class Estimator(ABC):
+    """A density estimator for the hydro core (see module docstring)."""
+
+    name: str = "?"
+
+    @abstractmethod
+    def compute(self, pos, mass, box) -> DensityResult:
+        """Density, Jacobian, viscosity pairs and resolution lengths for these particles."""
+
+    def describe(self) -> dict:
+        """Parameters, for snapshots and logs."""
+        return {"estimator": self.name}

@@ -1,0 +1,220 @@
+"""DTFE as a hydro estimator: density, Jacobian and viscosity pairs from the tessellation.
+
+With W_j the contiguous Voronoi volume of particle j (seed eq. 7.3), rho_j = (D+1) m_j / W_j
+(eq. 7.4), so
+
+    d rho_j / d x_i = -(rho_j^2 / ((D+1) m_j)) dW_j/dx_i,
+    dW_j/dx_i       = sum over simplices T containing i and j of dV_T/dx_i,
+
+with dV_T/dx_i = (area of the face of T opposite i) / D times the unit normal pointing from that
+face towards i (dtfe.geometry.volume_gradients). Inserted in the generic equation of motion
+(hydro.forces) this is the seed's eq. 7.9 (whose printed form drops a factor 1/m_i), and a
+uniform pressure gives exactly zero force (eq. 7.10): sum_j dW_j/dx_i = (D+1) dW_i/dx_i = 0
+because the star of i does not depend on where i sits inside it.
+
+Degenerate cells (dtfe.topology) give each of their k_P vertices the share (D+1) V_P / k_P, so
+there dW_j/dx_i = (D+1)/k_P * sum_{T in P} dV_T/dx_i for i, j in the polytope P.
+
+Periodic boxes: the tessellation's ghost vertices are images of particles; a ghost's
+dV/dx is credited to the particle it is an image of, and only the particles' own rows W_j are
+formed (a ghost's W is its original's, counted once).
+
+Viscosity pairs are the Delaunay edges (i, j). The pair vector is built from the same
+geometry: with A_ij = (m_j d rho_j/dx_i - m_i d rho_i/dx_j) / 2, which for SPH densities is
+m_i m_j grad_i Wbar_ij exactly, we use its central part B_ij = -|A_ij . e_ij| e_ij with
+e_ij = (x_i - x_j)/|x_i - x_j|. Central and antisymmetric, it conserves momentum and angular
+momentum, and B_ij . v_ij > 0 for approaching pairs, so viscous heating is never negative.
+
+The resolution length is h_i = W_i^(1/D).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+import dtfe
+
+from ..jacobian import Jacobian
+from .base import DensityResult, Estimator, PairSet
+
+
+@njit(cache=True)
+def _count_sort(keys, nkeys):
+    """Stable counting sort: returns (order, ptr) with keys[order] ascending."""
+    cnt = np.zeros(nkeys + 1, dtype=np.int64)
+    for k in keys:
+        cnt[k + 1] += 1
+    for k in range(nkeys):
+        cnt[k + 1] += cnt[k]
+    ptr = cnt.copy()
+    order = np.empty(keys.size, dtype=np.int64)
+    for q in range(keys.size):
+        k = keys[q]
+        order[cnt[k]] = q
+        cnt[k] += 1
+    return order, ptr
+
+
+@njit(cache=True, parallel=True)
+def _rows(inc_ptr, inc_s, inc_w, S, origin, G, coef, fill, ptr_out, col_out, vec_out):
+    """Assemble each row j: d rho_j/dx_col = coef_j sum_{(T, w) in row j} w dV_T/dx_col.
+
+    With fill False only count the distinct columns per row (into ptr_out[j + 1]).
+    """
+    n = inc_ptr.size - 1
+    D1 = S.shape[1]
+    D = G.shape[2]
+    for j in prange(n):
+        m = (inc_ptr[j + 1] - inc_ptr[j]) * D1
+        cols = np.empty(m, dtype=np.int64)
+        acc = np.zeros((m, D))
+        nc = 0
+        for q in range(inc_ptr[j], inc_ptr[j + 1]):
+            s = inc_s[q]
+            w = inc_w[q]
+            for a in range(D1):
+                c = origin[S[s, a]]
+                slot = -1
+                for t in range(nc):
+                    if cols[t] == c:
+                        slot = t
+                        break
+                if slot < 0:
+                    slot = nc
+                    cols[nc] = c
+                    nc += 1
+                for d in range(D):
+                    acc[slot, d] += w * G[s, a, d]
+        if not fill:
+            ptr_out[j + 1] = nc
+        else:
+            base = ptr_out[j]
+            for t in range(nc):
+                col_out[base + t] = cols[t]
+                for d in range(D):
+                    vec_out[base + t, d] = coef[j] * acc[t, d]
+
+
+@njit(cache=True)
+def _edge_pairs(ptr, col, vec, mass, pos, box, periodic):
+    """Viscosity pairs (i < j) from the Jacobian's off-diagonal pattern (Delaunay edges)."""
+    n = ptr.size - 1
+    D = vec.shape[1]
+    cnt = 0
+    for j in range(n):
+        for k in range(ptr[j], ptr[j + 1]):
+            if col[k] > j:
+                cnt += 1
+    I = np.empty(cnt, dtype=np.int64)
+    J = np.empty(cnt, dtype=np.int64)
+    DX = np.empty((cnt, D))
+    B = np.empty((cnt, D))
+    p = 0
+    for a in range(n):
+        for k in range(ptr[a], ptr[a + 1]):
+            b = col[k]
+            if b <= a:
+                continue
+            # J[a, b] = d rho_a / d x_b is vec[k]; find J[b, a] = d rho_b / d x_a in row b
+            kb = -1
+            for t in range(ptr[b], ptr[b + 1]):
+                if col[t] == a:
+                    kb = t
+                    break
+            r2 = 0.0
+            for d in range(D):
+                dx = pos[a, d] - pos[b, d]
+                if periodic:
+                    dx -= box[d] * np.rint(dx / box[d])
+                DX[p, d] = dx
+                r2 += dx * dx
+            r = np.sqrt(r2)
+            # A_ab = (m_b d rho_b/dx_a - m_a d rho_a/dx_b) / 2, projected on e_ab
+            proj = 0.0
+            for d in range(D):
+                Aab = -0.5 * mass[a] * vec[k, d]
+                if kb >= 0:
+                    Aab += 0.5 * mass[b] * vec[kb, d]
+                proj += Aab * DX[p, d] / r
+            mag = -abs(proj)
+            for d in range(D):
+                B[p, d] = mag * DX[p, d] / r
+            I[p] = a
+            J[p] = b
+            p += 1
+    return I, J, DX, B
+
+
+def dtfe_jacobian(tess, rho, mass) -> Jacobian:
+    """d rho_j / d x_i for the DTFE density of a tessellation (see module docstring)."""
+    n, D = tess.n, tess.ndim
+    S = tess.simplices
+    M, D1 = S.shape
+    labels = tess.polytope
+    size = np.bincount(labels, minlength=M)
+    single = size[labels] == 1
+    # incidences (row j, simplex T, weight w): j a particle vertex of T's polytope
+    rows_s = np.broadcast_to(np.arange(M)[:, None], S.shape)[single[:, None] & (S < n)]
+    rows_j = S[single[:, None] & (S < n)]
+    rows_w = np.ones(rows_j.size)
+    if not single.all():
+        multi = np.flatnonzero(~single)
+        lab = labels[multi]
+        key = np.unique(np.repeat(lab, D1) * (S.max() + 1) + S[multi].ravel())
+        plab, pv = key // (S.max() + 1), key % (S.max() + 1)
+        keep = pv < n
+        plab, pv = plab[keep], pv[keep]
+        kP = np.bincount(key // (S.max() + 1), minlength=M)     # distinct vertices per polytope
+        # pair each (polytope, particle vertex) with every simplex of that polytope
+        order = np.argsort(lab, kind="stable")
+        lab_sorted, simp_sorted = lab[order], multi[order]
+        start = np.searchsorted(lab_sorted, plab, side="left")
+        stop = np.searchsorted(lab_sorted, plab, side="right")
+        reps = stop - start
+        idx = np.repeat(start, reps) + (np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps))
+        rows_s = np.concatenate([rows_s, simp_sorted[idx]])
+        rows_j = np.concatenate([rows_j, np.repeat(pv, reps)])
+        rows_w = np.concatenate([rows_w, np.repeat(D1 / kP[plab], reps)])
+    order, inc_ptr = _count_sort(rows_j.astype(np.int64), n)
+    inc_s = rows_s[order].astype(np.int64)
+    inc_w = rows_w[order]
+    G = tess.volume_gradients()
+    coef = -rho**2 / (D1 * mass)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    dummy_c = np.empty(0, dtype=np.int64)
+    dummy_v = np.empty((0, D))
+    _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, False, ptr, dummy_c, dummy_v)
+    ptr = np.cumsum(ptr)
+    col = np.empty(ptr[-1], dtype=np.int64)
+    vec = np.empty((ptr[-1], D))
+    _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, True, ptr, col, vec)
+    return Jacobian(ptr, col, vec)
+
+
+class DTFEEstimator(Estimator):
+    """DTFE densities for the hydro core; periodic boxes only (see ValueError below)."""
+
+    name = "dtfe"
+
+    def __init__(self, backend: str = "qhull"):
+        if backend not in dtfe.BACKENDS:
+            raise ValueError(f"unknown DTFE backend {backend!r}; valid names: {list(dtfe.BACKENDS)}")
+        self.backend = backend
+        self.last_tessellation = None
+
+    def compute(self, pos, mass, box) -> DensityResult:
+        if box is None:
+            raise ValueError("the DTFE estimator needs a periodic box: particles on the convex "
+                             "hull of an open set have unbounded Voronoi cells and no DTFE "
+                             "density; use estimator='sph' for open domains")
+        tess = dtfe.Tessellation(pos, box=box, backend=self.backend)
+        self.last_tessellation = tess
+        rho = tess.density(mass)
+        jac = dtfe_jacobian(tess, rho, mass)
+        I, J, DX, B = _edge_pairs(jac.ptr, jac.col, jac.vec, mass, pos, np.asarray(box, float), True)
+        h = tess.contiguous_volumes ** (1.0 / tess.ndim)
+        info = dict(tess.stats)
+        return DensityResult(rho=rho, jacobian=jac, pairs=PairSet(I, J, DX, B), h=h, info=info)
+
+    def describe(self) -> dict:
+        return {"estimator": self.name, "backend": self.backend}

@@ -1,0 +1,57 @@
+"""The sparse density Jacobian d rho_j / d x_i that every estimator supplies.
+
+Stored by rows j (the density) in CSR form: for row j, ``col[ptr[j]:ptr[j+1]]`` are the
+particles i whose motion changes rho_j and ``vec`` the D-vectors d rho_j / d x_i (the diagonal
+i = j included). Because an estimate depends on relative positions only,
+sum_i d rho_j / d x_i = 0 for every j; that identity is what makes the equation of motion
+built on it conserve momentum.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _transpose_dot(ptr, col, vec, w, n_cols):
+    D = vec.shape[1]
+    out = np.zeros((n_cols, D))
+    for j in range(ptr.size - 1):
+        wj = w[j]
+        for k in range(ptr[j], ptr[j + 1]):
+            i = col[k]
+            for d in range(D):
+                out[i, d] += wj * vec[k, d]
+    return out
+
+
+@dataclass
+class Jacobian:
+    ptr: np.ndarray    # (N+1,) int64 row pointers
+    col: np.ndarray    # (K,) int64 column (particle) indices
+    vec: np.ndarray    # (K, D) d rho_row / d x_col
+
+    @property
+    def n(self) -> int:
+        return self.ptr.size - 1
+
+    def transpose_dot(self, w) -> np.ndarray:
+        """F_i = sum_j w_j d rho_j / d x_i, shape (N, D)."""
+        return _transpose_dot(self.ptr, self.col, self.vec, np.ascontiguousarray(w, float), self.n)
+
+    def rows(self) -> np.ndarray:
+        return np.repeat(np.arange(self.n), np.diff(self.ptr))
+
+    def to_dense(self) -> np.ndarray:
+        """(N, N, D) dense array, for tests on small sets."""
+        out = np.zeros((self.n, self.n, self.vec.shape[1]))
+        np.add.at(out, (self.rows(), self.col), self.vec)
+        return out
+
+    def row_sum_error(self) -> float:
+        """max_j |sum_i d rho_j / d x_i| relative to the largest entry: ~1e-16 if consistent."""
+        s = np.zeros((self.n, self.vec.shape[1]))
+        np.add.at(s, self.rows(), self.vec)
+        return float(np.abs(s).max() / max(np.abs(self.vec).max(), 1e-300))
