@@ -105,12 +105,14 @@ def simplex_geometry(P, S):
 
 
 @njit(cache=True, parallel=True)
-def volume_gradients(P, S):
+def volume_gradients(P, S, flat_sign):
     """dV/dp_k for every vertex k of every simplex: array (M, D+1, D).
 
-    V is the unsigned volume; each vector is (area of the face opposite k)/D times the unit
-    normal pointing from that face towards p_k. Flat simplices get zeros (their volume is
-    identically zero only at the degenerate configuration; see module docstring).
+    V is the volume; each vector is (area of the face opposite k)/D times the unit normal
+    pointing from that face towards p_k. A flat simplex (zero volume, degenerate input) has no
+    sign of its own; ``flat_sign`` (from ``flat_orientations``) gives it the orientation that is
+    consistent with its neighbours, so that the stars of the vertices stay closed to first
+    order (0 switches a flat simplex off).
     """
     M, D1 = S.shape
     D = D1 - 1
@@ -125,7 +127,11 @@ def volume_gradients(P, S):
             ca = _cross(c, a)
             ab = _cross(a, b)
             det = a[0] * bc[0] + a[1] * bc[1] + a[2] * bc[2]
-            sgn = 1.0 / 6.0 if det > 0 else -1.0 / 6.0
+            lmax = max(a @ a, b @ b, c @ c, (b - a) @ (b - a), (c - a) @ (c - a), (c - b) @ (c - b))
+            if abs(det) <= FLAT_TOL * lmax ** 1.5:
+                sgn = flat_sign[q] / 6.0
+            else:
+                sgn = 1.0 / 6.0 if det > 0 else -1.0 / 6.0
             for k in range(3):
                 G[q, 1, k] = sgn * bc[k]
                 G[q, 2, k] = sgn * ca[k]
@@ -135,7 +141,10 @@ def volume_gradients(P, S):
             a = P[S[q, 1]] - p0
             b = P[S[q, 2]] - p0
             det = a[0] * b[1] - a[1] * b[0]
-            sgn = 0.5 if det > 0 else -0.5
+            if abs(det) <= FLAT_TOL * max(a @ a, b @ b, (a - b) @ (a - b)):
+                sgn = flat_sign[q] / 2.0
+            else:
+                sgn = 0.5 if det > 0 else -0.5
             G[q, 1, 0] = sgn * b[1]
             G[q, 1, 1] = -sgn * b[0]
             G[q, 2, 0] = -sgn * a[1]
@@ -143,6 +152,120 @@ def volume_gradients(P, S):
             G[q, 0, 0] = -(G[q, 1, 0] + G[q, 2, 0])
             G[q, 0, 1] = -(G[q, 1, 1] + G[q, 2, 1])
     return G
+
+
+@njit(cache=True)
+def coincident_vertices(P, S):
+    """Pairs of distinct vertices of one simplex with identical coordinates, (K, 2)."""
+    M, D1 = S.shape
+    out = []
+    for q in range(M):
+        for a in range(D1):
+            for b in range(a + 1, D1):
+                i, j = S[q, a], S[q, b]
+                same = True
+                for d in range(P.shape[1]):
+                    if P[i, d] != P[j, d]:
+                        same = False
+                        break
+                if same:
+                    out.append((min(i, j), max(i, j)))
+    res = np.empty((len(out), 2), dtype=np.int64)
+    for k in range(len(out)):
+        res[k, 0] = out[k][0]
+        res[k, 1] = out[k][1]
+    return res
+
+
+@njit(cache=True)
+def _face_parity(S, q, k):
+    """Parity (+1/-1) of the permutation from S[q]'s order to (sorted face opposite k, S[q, k])."""
+    D1 = S.shape[1]
+    order = np.empty(D1, dtype=np.int64)
+    m = 0
+    for a in range(D1):
+        if a != k:
+            order[m] = S[q, a]
+            m += 1
+    # insertion sort of the face, counting swaps
+    swaps = 0
+    for a in range(1, D1 - 1):
+        b = a
+        while b > 0 and order[b - 1] > order[b]:
+            t = order[b - 1]
+            order[b - 1] = order[b]
+            order[b] = t
+            swaps += 1
+            b -= 1
+    order[D1 - 1] = S[q, k]
+    # parity of the permutation S[q] -> order: count inversions of positions
+    pos = np.empty(D1, dtype=np.int64)
+    for a in range(D1):
+        for b in range(D1):
+            if S[q, b] == order[a]:
+                pos[a] = b
+    inv = 0
+    for a in range(D1):
+        for b in range(a + 1, D1):
+            if pos[a] > pos[b]:
+                inv += 1
+    return 1.0 if inv % 2 == 0 else -1.0
+
+
+@njit(cache=True)
+def flat_orientations(P, S, nbr, flat):
+    """Orientation (+1/-1 in the vertex order of S) for flat simplices, 0 elsewhere.
+
+    Two simplices T, T' sharing a face F lie on opposite sides of it, so with eps the parity of
+    putting each into the order (sorted F, opposite vertex), sign(T) eps_T = -sign(T') eps_T'.
+    Signs spread from the non-flat simplices (whose sign is that of their determinant) through
+    chains of flat ones.
+    """
+    M, D1 = S.shape
+    D = D1 - 1
+    sign = np.zeros(M)
+    known = np.zeros(M, dtype=np.bool_)
+    for q in range(M):
+        if not flat[q]:
+            p0 = P[S[q, 0]]
+            if D == 3:
+                a = P[S[q, 1]] - p0
+                b = P[S[q, 2]] - p0
+                c = P[S[q, 3]] - p0
+                det = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) \
+                    + a[2] * (b[0] * c[1] - b[1] * c[0])
+            else:
+                a = P[S[q, 1]] - p0
+                b = P[S[q, 2]] - p0
+                det = a[0] * b[1] - a[1] * b[0]
+            sign[q] = 1.0 if det > 0 else -1.0
+            known[q] = True
+    changed = True
+    while changed:
+        changed = False
+        for q in range(M):
+            if known[q]:
+                continue
+            for k in range(D1):
+                t = nbr[q, k]
+                if t < 0 or not known[t]:
+                    continue
+                kt = -1
+                for a in range(D1):
+                    if nbr[t, a] == q:
+                        kt = a
+                        break
+                if kt < 0:
+                    continue
+                sign[q] = -sign[t] * _face_parity(S, t, kt) * _face_parity(S, q, k)
+                known[q] = True
+                changed = True
+                break
+    out = np.zeros(M)
+    for q in range(M):
+        if flat[q]:
+            out[q] = sign[q]
+    return out
 
 
 @njit(cache=True, parallel=True)

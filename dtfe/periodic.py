@@ -42,13 +42,15 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import backends
-from .geometry import simplex_geometry
+from .geometry import coincident_vertices, simplex_geometry
 from .topology import match_faces, polytope_labels, polytope_vertex_shares
 
 _INSIDE = 1.0 - 1e-9      # "strictly inside" a circumsphere, relative to its radius
 KTH_PER_2D = 6            # margin probe neighbour rank k = KTH_PER_2D * 2^(D-1) (tuned, see README)
 USE_RING = False          # add the offending simplices' neighbours to the first repair region
 JITTER = 1e-11            # relative offset of ghost images (see _ImageSet.positions)
+PERTURB = 1e-9            # relative symbolic-perturbation offset of every particle (idem)
+OFFSET_TOL = 4.0 * (JITTER + PERTURB)   # lengths (in units of L) treated as "on the sphere"
 
 
 def _hash_unit(k):
@@ -158,25 +160,28 @@ class _ImageSet:
         return order[np.searchsorted(have[order], orig * self.ncode + code)]
 
     def positions(self, jitter=False):
-        """Vertex positions: exact images, or (``jitter``) with a tiny offset for Qhull.
+        """Vertex positions: exact images, or (``jitter``) the offset positions given to Qhull.
 
-        Measured here, Qhull takes 1.5-2x longer on a set that contains exact translates of
-        its own points (the ghosts) than on the same set with the translates offset by a few
-        1e-12 of the box. So Qhull gets the ghosts offset by a deterministic ~JITTER * L, and
-        all geometry (volumes, gradients, spheres) is computed from the exact images: the
-        connectivity is that of the exact set unless five points are cospherical to ~1e-11 L
-        (then both choices are Delaunay to that precision), and the copies of a simplex across
-        the seam are exact translates, so identities like zero force at uniform pressure hold
-        to round-off.
+        Qhull gets every particle moved by a deterministic offset of ~PERTURB * L that is the
+        same for all images of a particle (a symbolic perturbation: degenerate input such as a
+        lattice gets one generic triangulation, identical in every periodic copy, so each copy
+        of a degenerate cell is split the same way), and the ghosts a further ~JITTER * L that
+        differs between images (measured here, Qhull takes 1.5-2x longer on a set containing
+        exact translates of its own points). All geometry (volumes, gradients, spheres) uses
+        the exact images; the connectivity is that of the exact set unless five points are
+        cospherical to ~1e-9 L, when both choices are Delaunay to that precision.
         """
         p = self.x[self.orig] + self.shifts[self.code] * self.box
         if not jitter:
             return p
+        q = p.copy()
+        own = self.orig.astype(np.uint64)
         g = self.code != self.zero
         key = (self.orig[g] * self.ncode + self.code[g]).astype(np.uint64)
         for d in range(self.D):
-            p[g, d] += JITTER * self.box[d] * _hash_unit(key * np.uint64(self.D) + np.uint64(d))
-        return p
+            q[:, d] += PERTURB * self.box[d] * _hash_unit(own * np.uint64(2 * self.D) + np.uint64(d))
+            q[g, d] += JITTER * self.box[d] * _hash_unit(key * np.uint64(self.D) + np.uint64(d))
+        return q
 
 
 def _closure_error(vol, simplices, n, box, labels=None):
@@ -217,6 +222,9 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -
         if len(tri.duplicates):
             _raise_periodic_duplicates(tri.duplicates, imgs.orig)
         S, nbr = tri.simplices, tri.neighbors
+        same = coincident_vertices(pts, S)     # Qhull saw them apart by the perturbation
+        if len(same):
+            _raise_periodic_duplicates(same, imgs.orig)
         vol, cen, r2, flat = simplex_geometry(pts, S)
         touches = (S < n).any(axis=1)
         R = np.sqrt(r2)
@@ -254,8 +262,8 @@ def _nearest_inside(tree, x, box, centres, radii, strict=True):
     """
     d1, j1 = tree.query(np.mod(centres, box), k=1)
     j1 = np.asarray(j1, dtype=np.int64).reshape(-1)
-    # "strictly inside": by more than round-off and more than the ghosts' offset (JITTER)
-    tol = np.maximum(radii * (1.0 - _INSIDE), 4.0 * JITTER * box.max())
+    # "strictly inside": by more than round-off and more than Qhull's input offsets
+    tol = np.maximum(radii * (1.0 - _INSIDE), OFFSET_TOL * box.max())
     inside = np.asarray(d1).reshape(-1) < radii - tol
     k1 = np.rint((centres - x[j1]) / box).astype(np.int64)
     far = inside & (np.abs(k1) > 1).any(axis=1)
@@ -270,7 +278,7 @@ def _nearest_inside(tree, x, box, centres, radii, strict=True):
 def _finish(pts, imgs, S, nbr, keep, geom, n, box, stats):
     """Restrict to the kept simplices (grown to whole Delaunay polytopes), renumbered."""
     vol, cen, r2, flat = geom
-    labels, merged = polytope_labels(pts, S, nbr, cen, r2, flat, atol=4 * JITTER * box.max())
+    labels, merged = polytope_labels(pts, S, nbr, cen, r2, flat, atol=OFFSET_TOL * box.max())
     if merged:
         hit = np.zeros(len(S), dtype=bool)
         hit[labels[keep]] = True
@@ -397,7 +405,7 @@ def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c
     nb_final = np.concatenate([nb, np.full(acc.shape, -1, dtype=np.int64)])
     open_rows, open_k = np.nonzero(nb_final < 0)
     nb_final[open_rows, open_k] = match_faces(S_final, open_rows, open_k)
-    labels, _ = polytope_labels(final_pts, S_final, nb_final, atol=4 * JITTER * box.max())
+    labels, _ = polytope_labels(final_pts, S_final, nb_final, atol=OFFSET_TOL * box.max())
     return _result(final_pts, imgs, S_final, nb_final, v_final, labels, n, box, stats)
 
 

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import backends, validate
-from .geometry import linear_gradients, simplex_geometry, volume_gradients
+from .geometry import flat_orientations, linear_gradients, simplex_geometry, volume_gradients
 from .locate import UNKNOWN, locate, scan
 from .periodic import periodic_tessellation
 from .topology import polytope_labels, polytope_vertex_shares
@@ -125,8 +125,13 @@ class Tessellation:
         """dV_s/dx_k for each vertex k of each simplex s, (M, D+1, D).
 
         Each vector has length (area of the face opposite k)/D and points from that face to k.
+        Flat simplices (degenerate input) get the orientation consistent with their neighbours,
+        so every star stays closed: sum over a particle's simplices of dV/dx = 0.
         """
-        return volume_gradients(self.vertices, self.simplices)
+        flat = self.volumes == 0.0
+        sign = (flat_orientations(self.vertices, self.simplices, self.neighbors, flat)
+                if flat.any() else np.zeros(len(flat)))
+        return volume_gradients(self.vertices, self.simplices, sign)
 
     # ------------------------------------------------------------------ interpolation
     def locate(self, points):

@@ -32,15 +32,16 @@ class Particles:
     fields: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        self.pos = np.ascontiguousarray(self.pos, dtype=np.float64)
+        # own, writable copies (inputs are never modified; scalars are broadcast)
+        self.pos = np.array(self.pos, dtype=np.float64, order="C")
         n = len(self.pos)
-        self.vel = np.ascontiguousarray(np.broadcast_to(self.vel, self.pos.shape), dtype=np.float64)
-        self.mass = np.ascontiguousarray(np.broadcast_to(self.mass, (n,)), dtype=np.float64)
-        self.entropy = np.ascontiguousarray(np.broadcast_to(self.entropy, (n,)), dtype=np.float64)
+        self.vel = np.array(np.broadcast_to(self.vel, self.pos.shape), dtype=np.float64, order="C")
+        self.mass = np.array(np.broadcast_to(self.mass, (n,)), dtype=np.float64)
+        self.entropy = np.array(np.broadcast_to(self.entropy, (n,)), dtype=np.float64)
         self.kind = (np.zeros(n, dtype=np.int8) if self.kind is None
-                     else np.ascontiguousarray(np.broadcast_to(self.kind, (n,)), dtype=np.int8))
+                     else np.array(np.broadcast_to(self.kind, (n,)), dtype=np.int8))
         self.ids = (np.arange(n, dtype=np.int64) if self.ids is None
-                    else np.ascontiguousarray(self.ids, dtype=np.int64))
+                    else np.array(self.ids, dtype=np.int64))
         self.validate()
 
     @property

@@ -131,7 +131,7 @@ def test_volume_gradients_match_finite_differences(ndim):
     rng = np.random.default_rng(9)
     P = rng.random((ndim + 1, ndim))
     S = np.arange(ndim + 1)[None, :]
-    G = volume_gradients(P, S)[0]
+    G = volume_gradients(P, S, np.zeros(1))[0]
     h = 1e-6
     for k in range(ndim + 1):
         for d in range(ndim):

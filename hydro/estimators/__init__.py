@@ -3,8 +3,9 @@ from __future__ import annotations
 
 from .base import DensityResult, Estimator, PairSet
 from .dtfe_estimator import DTFEEstimator
+from .sph_estimator import SPHEstimator
 
-ESTIMATORS = {"dtfe": DTFEEstimator}
+ESTIMATORS = {"sph": SPHEstimator, "dtfe": DTFEEstimator}
 
 
 def get_estimator(name: str, **params) -> Estimator:
@@ -16,4 +17,4 @@ def get_estimator(name: str, **params) -> Estimator:
     return ESTIMATORS[name](**params)
 
 
-__all__ = ["Estimator", "DensityResult", "PairSet", "get_estimator", "ESTIMATORS", "DTFEEstimator"]
+__all__ = ["Estimator", "DensityResult", "PairSet", "get_estimator", "ESTIMATORS", "DTFEEstimator", "SPHEstimator"]

@@ -1,0 +1,1 @@
+"""Analytic reference solutions for the validation suite (Riemann problem, Sedov-Taylor)."""

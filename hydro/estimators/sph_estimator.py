@@ -1,0 +1,105 @@
+"""SPH as a hydro estimator: Springel & Hernquist (2002) densities and their Jacobian.
+
+With rho_j = sum_k m_k W(r_jk, h_j) and h_j fixed by the constraint of seed eq. 2.6
+(sph.smoothing), differentiating at fixed constraint gives (seed eq. 2.8 for f_j)
+
+    d rho_j / d x_i = f_j m_i grad_i W(r_ij, h_j)                 (i != j)
+    d rho_j / d x_j = f_j sum_k m_k grad_j W(r_jk, h_j) = -sum_{i != j} d rho_j / d x_i
+
+and the generic equation of motion (hydro.forces) becomes exactly seed eq. 2.7:
+
+    a_i = -sum_j m_j [f_i P_i/rho_i^2 grad_i W_ij(h_i) + f_j P_j/rho_j^2 grad_i W_ij(h_j)].
+
+Viscosity pairs are all pairs with r_ij < 2 max(h_i, h_j), with pair vector
+B_ij = m_i m_j grad_i Wbar_ij, Wbar_ij = (W(r_ij, h_i) + W(r_ij, h_j)) / 2 (seed eq. 3.2).
+The resolution length for the Courant condition is h_i (kernel support 2 h_i).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+import sph
+from sph.kernel import kernel_dr
+
+from ..jacobian import Jacobian
+from .base import DensityResult, Estimator, PairSet
+
+
+@njit(cache=True)
+def _sph_rows(offsets, indices, dx, r, f, h, mass, ndim):
+    """CSR rows of d rho_a / d x_b from the gather lists (r_ab < 2 h_a), diagonal last."""
+    n = offsets.size - 1
+    D = dx.shape[1]
+    ptr = np.empty(n + 1, dtype=np.int64)
+    ptr[0] = 0
+    for a in range(n):
+        ptr[a + 1] = ptr[a] + (offsets[a + 1] - offsets[a]) + 1
+    col = np.empty(ptr[n], dtype=np.int64)
+    vec = np.empty((ptr[n], D))
+    for a in range(n):
+        out = ptr[a]
+        diag = np.zeros(D)
+        for k in range(offsets[a], offsets[a + 1]):
+            b = indices[k]
+            # grad_b W(r_ab, h_a) = -W'(r_ab, h_a) (x_a - x_b) / r_ab
+            c = -f[a] * mass[b] * kernel_dr(r[k], h[a], ndim) / r[k]
+            col[out] = b
+            for d in range(D):
+                vec[out, d] = c * dx[k, d]
+                diag[d] -= c * dx[k, d]
+            out += 1
+        col[out] = a
+        for d in range(D):
+            vec[out, d] = diag[d]
+    return ptr, col, vec
+
+
+@njit(cache=True)
+def _pair_vectors(I, J, dx, r, h, mass, ndim):
+    """B_ij = m_i m_j grad_i Wbar_ij = m_i m_j (W'(r, h_i) + W'(r, h_j)) / 2 (x_i - x_j) / r."""
+    B = np.empty_like(dx)
+    for p in range(I.size):
+        i, j = I[p], J[p]
+        c = mass[i] * mass[j] * 0.5 * (kernel_dr(r[p], h[i], ndim) + kernel_dr(r[p], h[j], ndim)) / r[p]
+        for d in range(dx.shape[1]):
+            B[p, d] = c * dx[p, d]
+    return B
+
+
+class SPHEstimator(Estimator):
+    """Adaptive-h SPH densities (seed eqs. 2.3, 2.6, 2.8) for the hydro core.
+
+    n_neighbours: N_nb of eq. 2.6 (neighbours inside the support 2h); rho_floor: the seed's
+    rho_tilde (mass / length^D), the floor that caps h for isolated particles.
+    """
+
+    name = "sph"
+
+    def __init__(self, n_neighbours: float = 50, rho_floor: float = 0.0):
+        if not n_neighbours > 0:
+            raise ValueError(f"n_neighbours must be positive; got {n_neighbours}")
+        if not rho_floor >= 0:
+            raise ValueError(f"rho_floor must be >= 0; got {rho_floor}")
+        self.n_neighbours = float(n_neighbours)
+        self.rho_floor = float(rho_floor)
+        self._h_prev = None
+
+    def compute(self, pos, mass, box) -> DensityResult:
+        guess = self._h_prev if (self._h_prev is not None and len(self._h_prev) == len(pos)) else None
+        est = sph.estimate(pos, mass, n_neighbours=self.n_neighbours, box=box,
+                           rho_floor=self.rho_floor, h_guess=guess, neighbours=True)
+        self._h_prev = est.h
+        nb = est.neighbours
+        ndim = pos.shape[1]
+        ptr, col, vec = _sph_rows(nb.offsets, nb.indices, nb.dx, nb.r, est.f, est.h, mass, ndim)
+        pr = sph.pairs(pos, est.h, box=box)
+        B = _pair_vectors(pr.i, pr.j, pr.dx, pr.r, est.h, mass, ndim)
+        info = {"max_residual": est.max_residual, "unconverged": est.n_unconverged,
+                "mean_neighbours": float(nb.counts.mean())}
+        return DensityResult(rho=est.rho, jacobian=Jacobian(ptr, col, vec),
+                             pairs=PairSet(pr.i, pr.j, pr.dx, B), h=est.h, info=info)
+
+    def describe(self) -> dict:
+        return {"estimator": self.name, "n_neighbours": self.n_neighbours,
+                "rho_floor": self.rho_floor}

@@ -1,0 +1,155 @@
+"""Initial conditions: glass (cached on disk), lattices, and the standard test set-ups.
+
+Glass (seed ch. 3.4, 7.3; White 1996): a Poisson set in a periodic box relaxed until its SPH
+density is uniform to about 1 %. We evolve the Poisson set with the hydro core itself (SPH
+estimator, constant entropy, artificial viscosity) and damp the velocities after every step;
+pressure forces push particles from dense to underdense places until the density noise has
+decayed. The relaxation stops when the rms of rho/<rho> - 1 is below ``target``, when it has
+stopped improving (a plateau), or after ``max_steps`` steps. Measured here: an SPH glass of
+4096 particles reaches 0.85 % in 100 steps; relaxed further with DTFE forces the DTFE density
+settles at ~2.9 % (tessellation flips keep stirring it). Glasses are cached under $HYDRO_CACHE_DIR (default ~/.cache/dtfe-hydro)
+keyed by (n, dimension, seed, version), so tests and experiments relax each glass once.
+A box that is not a cube must have sides that are integer multiples of the shortest side; its
+glass is that many copies of a cubic glass (periodic, so the copies join seamlessly).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .particles import Particles
+
+GLASS_VERSION = 1
+
+
+def cache_dir() -> Path:
+    d = Path(os.environ.get("HYDRO_CACHE_DIR", Path.home() / ".cache" / "dtfe-hydro"))
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def lattice(n_side, box=1.0, ndim=3) -> np.ndarray:
+    """Cell-centred cubic lattice of n_side^ndim points in [0, box)^ndim."""
+    b = np.broadcast_to(np.asarray(box, float), (ndim,))
+    g = np.stack(np.meshgrid(*[np.arange(n_side)] * ndim, indexing="ij"), -1).reshape(-1, ndim)
+    return (g + 0.5) * (b / n_side)
+
+
+def _relax(n, ndim, seed, target, max_steps, verbose, estimator="sph"):
+    from .simulation import Simulation
+    rng = np.random.default_rng(seed)
+    x = rng.random((n, ndim))
+    if estimator == "dtfe":          # start from the SPH glass: far fewer DTFE steps
+        x = glass(n, 1.0, seed=seed, ndim=ndim)
+    p = Particles(x, 0.0, 1.0 / n, 1.0)
+    sim = Simulation(p, estimator, box=1.0, courant=0.3)
+    rms, history = np.inf, []
+    for k in range(max_steps):
+        sim.step()
+        p.vel *= 0.8
+        if k % 10 == 9:
+            rms = float(np.std(sim.dens.rho / np.mean(sim.dens.rho)))
+            history.append(rms)
+            if verbose:
+                print(f"glass n={n} ({estimator}): step {k + 1}, rms density contrast "
+                      f"{rms:.4f}", flush=True)
+            # done at the target, or on a plateau (no 2 % gain over the last 100 steps)
+            if rms < target or (len(history) > 10 and min(history[-5:]) > 0.98 * min(history[:-10])):
+                break
+    return np.mod(p.pos, 1.0), rms
+
+
+def glass(n, box=1.0, seed=0, ndim=3, target=0.01, max_steps=2000, cache=True, verbose=False,
+          estimator="sph"):
+    """Glass positions of n particles in the periodic box (see module docstring).
+
+    ``estimator`` selects the density the glass is relaxed with: "sph" (default) or "dtfe"
+    (a DTFE glass starts from the SPH glass and is relaxed further with DTFE forces: on an SPH
+    glass the DTFE density still scatters by ~15 %, since W_i depends on the exact shape of
+    the Delaunay star).
+    """
+    b = np.broadcast_to(np.asarray(box, dtype=float), (ndim,))
+    short = b.min()
+    reps = b / short
+    k = np.rint(reps).astype(int)
+    if not np.allclose(reps, k, rtol=1e-9):
+        raise ValueError(f"glass boxes must have sides that are integer multiples of the "
+                         f"shortest side; got {b.tolist()}")
+    copies = int(np.prod(k))
+    if n % copies:
+        raise ValueError(f"n = {n} is not divisible by the {copies} cubic glass copies of box "
+                         f"{b.tolist()}")
+    m = n // copies
+    tag = "" if estimator == "sph" else f"_{estimator}"
+    path = cache_dir() / f"glass{tag}_{ndim}d_n{m}_seed{seed}_v{GLASS_VERSION}.npy"
+    if cache and path.exists():
+        unit = np.load(path)
+    else:
+        unit, rms = _relax(m, ndim, seed, target, max_steps, verbose, estimator)
+        if cache:
+            tmp = path.with_suffix(".tmp.npy")
+            np.save(tmp, unit)
+            os.replace(tmp, path)
+    offs = np.stack(np.meshgrid(*[np.arange(c) for c in k], indexing="ij"), -1).reshape(-1, ndim)
+    x = (unit[None, :, :] + offs[:, None, :]).reshape(-1, ndim) * short
+    return np.mod(x, b)
+
+
+# ------------------------------------------------------------------ standard test set-ups
+SOD_LEFT = (1.0, 0.0, 1.0)        # (rho, v, P), Springel (2005, GADGET-2 paper) Sod test
+SOD_RIGHT = (0.25, 0.0, 0.1795)
+
+
+def sod_tube(n_cube_left=512, length=2.0, width=0.125, gamma=5.0 / 3.0, seed=0,
+             left=SOD_LEFT, right=SOD_RIGHT):
+    """A periodic 3D shock tube made of glass cubes: (Particles, box).
+
+    The tube [0, length) x [0, width)^2 holds the left state for x < length/2 and the right
+    state beyond; equal-mass particles, n_cube_left per cube of side ``width`` on the left and
+    n_cube_left * rho_R / rho_L on the right. Being periodic, the tube has a second, mirrored
+    interface at x = 0; with length 2 the waves of the two do not meet before t = 0.3.
+    """
+    ncubes = int(round(length / width))
+    if abs(ncubes * width - length) > 1e-12 * length or ncubes % 2:
+        raise ValueError("length must be an even multiple of width")
+    n_right = int(round(n_cube_left * right[0] / left[0]))
+    gl = glass(n_cube_left, 1.0, seed=seed) * width
+    gr = glass(n_right, 1.0, seed=seed + 1) * width
+    half = ncubes // 2
+    xs = [gl + np.array([k * width, 0, 0]) for k in range(half)]
+    xs += [gr + np.array([(half + k) * width, 0, 0]) for k in range(half)]
+    pos = np.vstack(xs)
+    m = left[0] * width**3 / n_cube_left
+    is_left = np.arange(len(pos)) < half * n_cube_left
+    rho = np.where(is_left, left[0], right[0])
+    P = np.where(is_left, left[2], right[2])
+    vx = np.where(is_left, left[1], right[1])
+    vel = np.zeros_like(pos)
+    vel[:, 0] = vx
+    from .thermo import entropy_from_pressure
+    box = np.array([length, width, width])
+    return Particles(np.mod(pos, box), vel, m, entropy_from_pressure(P, rho, gamma)), box
+
+
+def sedov_blast(n, energy=1.0, density=1.0, box=1.0, gamma=5.0 / 3.0, seed=0, t_min=1e-6,
+                n_inject=1):
+    """Sedov-Taylor point explosion (seed ch. 3.4) in a periodic glass: (Particles, box).
+
+    Mean density ``density``; the energy goes into the ``n_inject`` particles nearest the box
+    centre as thermal energy (SPH: one particle, the seed's single-particle heating; DTFE:
+    its nearest few, since one DTFE cell is ~(D+1) times the particle volume); the background
+    has the small specific energy t_min (the seed's "minimum allowed" temperature).
+    """
+    b = np.broadcast_to(np.asarray(box, float), (3,))
+    pos = glass(n, b, seed=seed)
+    m = density * np.prod(b) / n
+    centre = 0.5 * b
+    d = np.sqrt(((pos - centre) ** 2).sum(axis=1))
+    hot = np.argsort(d)[:n_inject]
+    u = np.full(n, t_min)
+    u[hot] = energy / (m * n_inject)
+    from .thermo import entropy_from_energy
+    A = entropy_from_energy(u, density, gamma)   # glass: rho ~ density to 1 %
+    return Particles(pos, 0.0, m, A), b

@@ -1,0 +1,252 @@
+"""The time loop: kick-drift-kick leapfrog with a global adaptive step.
+
+One step of length dt (Springel 2005, section 3; seed ch. 2.2):
+
+    v += a dt/2,  A += (dA/dt) dt/2                    (kick, rates from the previous forces)
+    x += v dt, wrapped into the periodic box           (drift)
+    rho, Jacobian <- estimator(x)                      (density at the new positions)
+    effects' sources over dt (e.g. cooling of A)       (operator split, fixed positions)
+    a, dA/dt <- equation of motion + viscosity + effects' accelerations, with the
+               viscosity evaluated at the predicted velocity v + a_old dt/2
+    v += a dt/2,  A += (dA/dt) dt/2                    (kick)
+    effects' events
+
+The step is dt = min(C_cfl min_i h_i / v_sig,i ; C_acc min_i sqrt(h_i / |a_i|) ; effect limits),
+with h_i the estimator's resolution length (SPH smoothing length, W_i^(1/D) for DTFE) and
+v_sig the signal velocity (hydro.forces). Without viscosity and cooling the scheme is
+second order and time reversible for a fixed dt, so in smooth adiabatic flow the energy error
+is bounded and O(dt^2).
+
+A step that produces NaN/inf, or a step below ``dt_min``, stops the run with an error that
+names the particles and the quantity that went wrong.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .effects.base import Effect
+from .estimators import get_estimator
+from .forces import Viscosity, hydro_forces
+from .particles import GAS, Particles
+from .thermo import specific_energy
+from .units import NONE, UnitSystem
+
+
+class SimulationError(RuntimeError):
+    """A run cannot continue; the message says what went wrong and where."""
+
+
+class Simulation:
+    """A particle hydrodynamics run.
+
+    Parameters
+    ----------
+    particles : hydro.particles.Particles
+    estimator : "sph" | "dtfe" or an Estimator instance; ``estimator_params`` go to it.
+    box : periodic box side lengths (scalar or (D,)) or None for an open domain.
+    gamma : adiabatic index (5/3 unless the scene says otherwise).
+    viscosity : hydro.forces.Viscosity or None (no artificial viscosity).
+    effects : list of hydro.effects Effect instances; only these are ever called.
+    units : hydro.units.UnitSystem (default: dimensionless NONE).
+    courant, acc_factor : step-size factors C_cfl and C_acc.
+    seed : seed of the run's random generator (effects draw from ``sim.rng``).
+    """
+
+    def __init__(self, particles: Particles, estimator="sph", box=None, gamma=5.0 / 3.0,
+                 viscosity: Viscosity | None = Viscosity(), effects=(), units: UnitSystem = NONE,
+                 courant=0.3, acc_factor=0.25, dt_min=0.0, dt_max=np.inf, seed=0,
+                 estimator_params=None):
+        if not isinstance(particles, Particles):
+            raise ValueError("particles must be a hydro.particles.Particles instance")
+        self.particles = particles
+        self.estimator = get_estimator(estimator, **(estimator_params or {}))
+        self.box = None if box is None else np.broadcast_to(
+            np.asarray(box, dtype=np.float64), (particles.ndim,)).copy()
+        if self.box is not None:
+            if not (np.isfinite(self.box).all() and (self.box > 0).all()):
+                raise ValueError(f"box side lengths must be finite and positive; got {self.box}")
+            out = ((particles.pos < 0) | (particles.pos >= self.box)).any(axis=1)
+            if out.any():
+                raise ValueError(f"{out.sum()} particles lie outside the periodic box [0, L) "
+                                 f"(first: {np.flatnonzero(out)[:8].tolist()}); wrap them with "
+                                 "np.mod(pos, box)")
+        if not gamma > 1.0:
+            raise ValueError(f"gamma must be > 1; got {gamma}")
+        self.gamma = float(gamma)
+        self.viscosity = viscosity
+        for e in effects:
+            if not isinstance(e, Effect):
+                raise ValueError(f"effects must be hydro.effects.Effect instances; got {e!r}")
+        self.effects = list(effects)
+        self.units = units
+        self.courant, self.acc_factor = float(courant), float(acc_factor)
+        self.dt_min, self.dt_max = float(dt_min), float(dt_max)
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.t = 0.0
+        self.step_count = 0
+        self.dens = None
+        self.forces = None
+        self.acc = None
+        self.timing = {"density": 0.0, "forces": 0.0, "effects": 0.0, "integrate": 0.0}
+        self._hooks = {h: [e for e in self.effects if e.implements(h)] for h in Effect.HOOKS}
+        for e in self._hooks["setup"]:
+            e.setup(self)
+
+    # ------------------------------------------------------------------ physics
+    @property
+    def gas(self) -> np.ndarray:
+        return self.particles.kind == GAS
+
+    def _density(self):
+        p = self.particles
+        t0 = time.perf_counter()
+        if not self.gas.all():
+            raise SimulationError("non-gas particles need the star/gravity effects of a later "
+                                  "issue; this core evolves gas only")
+        self.dens = self.estimator.compute(p.pos, p.mass, self.box)
+        bad = ~(np.isfinite(self.dens.rho) & (self.dens.rho > 0))
+        if bad.any():
+            raise SimulationError(f"estimator {self.estimator.name!r} returned non-positive or "
+                                  f"non-finite densities for particles {p.ids[bad][:8].tolist()} "
+                                  f"at t = {self.t:.6g}")
+        self.timing["density"] += time.perf_counter() - t0
+
+    def _forces(self, vel_pred=None):
+        p = self.particles
+        t0 = time.perf_counter()
+        v = p.vel if vel_pred is None else vel_pred
+        self.forces = hydro_forces(self.dens, v, p.mass, p.entropy, self.gamma, self.viscosity)
+        acc = self.forces.acc
+        self.timing["forces"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for e in self._hooks["accelerations"]:
+            extra = e.accelerations(self)
+            if extra is not None:
+                acc = acc + extra
+        self.timing["effects"] += time.perf_counter() - t0
+        self.acc = acc
+
+    def compute(self):
+        """Density and forces at the current state (done automatically before the first step)."""
+        self._density()
+        self._forces()
+
+    # ------------------------------------------------------------------ stepping
+    def timestep(self) -> float:
+        """The global step allowed by Courant, acceleration and effect limits."""
+        if self.forces is None:
+            self.compute()
+        h = self.dens.h
+        dt = self.courant * np.min(h / self.forces.vsig)
+        amag = np.sqrt((self.acc**2).sum(axis=1))
+        with np.errstate(divide="ignore"):
+            dt = min(dt, self.acc_factor * np.min(np.sqrt(h / amag)))
+        for e in self._hooks["timestep"]:
+            dt = min(dt, e.timestep(self))
+        return float(min(dt, self.dt_max))
+
+    def step(self, dt=None) -> float:
+        """Advance one KDK step (of ``dt`` or the adaptive step); returns the step taken."""
+        if self.forces is None:
+            self.compute()
+        if dt is None:
+            dt = self.timestep()
+        if not (dt > 0 and np.isfinite(dt)) or dt < self.dt_min:
+            raise SimulationError(f"time step {dt:.3e} at t = {self.t:.6g} (step "
+                                  f"{self.step_count}) is below dt_min = {self.dt_min:.3e} or "
+                                  f"not positive: {self._dt_culprit()}")
+        p = self.particles
+        t0 = time.perf_counter()
+        a_old = self.acc
+        p.vel += 0.5 * dt * a_old
+        p.entropy += 0.5 * dt * self.forces.dAdt
+        p.pos += dt * p.vel
+        if self.box is not None:
+            np.mod(p.pos, self.box, out=p.pos)
+            p.pos[p.pos >= self.box] = 0.0       # np.mod(-tiny, L) rounds to L
+        self.t += dt
+        self.timing["integrate"] += time.perf_counter() - t0
+        self._density()
+        t0 = time.perf_counter()
+        for e in self._hooks["sources"]:
+            e.sources(self, dt)
+        self.timing["effects"] += time.perf_counter() - t0
+        self._forces(vel_pred=p.vel + 0.5 * dt * a_old)
+        t0 = time.perf_counter()
+        p.vel += 0.5 * dt * self.acc
+        p.entropy += 0.5 * dt * self.forces.dAdt
+        self.step_count += 1
+        self.timing["integrate"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for e in self._hooks["events"]:
+            e.events(self)
+        self.timing["effects"] += time.perf_counter() - t0
+        self._check_state()
+        return dt
+
+    def run(self, t_end, callback=None, max_steps=None):
+        """Step until t_end (the last step is shortened to land on it).
+
+        ``callback(sim)`` is called after every step; return True from it to stop early.
+        """
+        while self.t < t_end * (1 - 1e-12):
+            dt = min(self.timestep(), t_end - self.t)
+            self.step(dt)
+            if callback is not None and callback(self):
+                break
+            if max_steps is not None and self.step_count >= max_steps:
+                break
+        return self
+
+    # ------------------------------------------------------------------ diagnostics
+    def _dt_culprit(self) -> str:
+        if self.forces is None:
+            return "no forces yet"
+        h = self.dens.h
+        k = int(np.argmin(h / self.forces.vsig))
+        return (f"smallest Courant step at particle id {self.particles.ids[k]} (h = {h[k]:.3e}, "
+                f"v_sig = {self.forces.vsig[k]:.3e})")
+
+    def _check_state(self):
+        p = self.particles
+        for name, arr in (("position", p.pos), ("velocity", p.vel)):
+            bad = ~np.isfinite(arr).all(axis=1)
+            if bad.any():
+                raise SimulationError(f"{name} became NaN/inf at step {self.step_count}, "
+                                      f"t = {self.t:.6g}, for particle ids {p.ids[bad][:8].tolist()}")
+        bad = ~(np.isfinite(p.entropy) & (p.entropy > 0))
+        if bad.any():
+            raise SimulationError(f"entropy became non-positive or NaN at step {self.step_count}"
+                                  f", t = {self.t:.6g}, for particle ids {p.ids[bad][:8].tolist()}")
+
+    def thermal_energy(self) -> float:
+        if self.dens is None:
+            self.compute()
+        p = self.particles
+        return float((p.mass * specific_energy(p.entropy, self.dens.rho, self.gamma)).sum())
+
+    def kinetic_energy(self) -> float:
+        p = self.particles
+        return float(0.5 * (p.mass * (p.vel**2).sum(axis=1)).sum())
+
+    def energy(self) -> dict:
+        """Kinetic, thermal, effect-stored and total energy, and what effects injected."""
+        e = {"kinetic": self.kinetic_energy(), "thermal": self.thermal_energy()}
+        e["effects"] = sum(x.energy(self) for x in self._hooks["energy"])
+        e["injected"] = sum(x.energy_change(self) for x in self._hooks["energy_change"])
+        e["total"] = e["kinetic"] + e["thermal"] + e["effects"]
+        return e
+
+    def momentum(self) -> np.ndarray:
+        p = self.particles
+        return (p.mass[:, None] * p.vel).sum(axis=0)
+
+    def describe(self) -> dict:
+        return {"estimator": self.estimator.describe(), "gamma": self.gamma,
+                "viscosity": None if self.viscosity is None else vars(self.viscosity),
+                "effects": [e.describe() for e in self.effects], "units": self.units.name,
+                "box": None if self.box is None else self.box.tolist(),
+                "courant": self.courant, "acc_factor": self.acc_factor, "seed": self.seed}

@@ -1,0 +1,207 @@
+"""The Lagrangian hydro core: one equation of motion for both estimators (seed ch. 7.4)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dtfe
+import sph
+from hydro.estimators import get_estimator
+from hydro.forces import Viscosity, pressure_acceleration
+from hydro.ic import glass
+from hydro.particles import Particles
+from hydro.simulation import Simulation, SimulationError
+from sph.kernel import dW_dr
+
+
+def clumpy(n, rng):
+    x = np.vstack([rng.random((n // 2, 3)), 0.5 + 0.06 * rng.standard_normal((n - n // 2, 3))])
+    return np.mod(x, 1.0)
+
+
+def test_dtfe_uniform_pressure_gives_zero_force():
+    """Seed eq. 7.10: equal pressures give exactly zero DTFE acceleration (to round-off)."""
+    rng = np.random.default_rng(1)
+    x = clumpy(2000, rng)
+    m = 0.5 + rng.random(len(x))
+    r = get_estimator("dtfe").compute(x, m, np.ones(3))
+    P = np.full(len(x), 2.5)
+    a = pressure_acceleration(r.jacobian, m, P, r.rho)
+    scale = P / (r.rho * r.h)
+    # the issue's bound: max |a_i| below 1e-10 of P / (rho h)
+    assert (np.abs(a).max(axis=1) / scale).max() < 1e-10
+
+
+def test_jacobian_rows_sum_to_zero():
+    """sum_i d rho_j / d x_i = 0 (translation invariance): momentum conservation."""
+    rng = np.random.default_rng(2)
+    x = clumpy(800, rng)
+    m = 0.5 + rng.random(len(x))
+    for name in ("sph", "dtfe"):
+        jac = get_estimator(name).compute(x, m, np.ones(3)).jacobian
+        assert jac.row_sum_error() < 1e-12
+
+
+def test_dtfe_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(3)
+    x = clumpy(300, rng)
+    m = 0.5 + rng.random(len(x))
+    r = get_estimator("dtfe").compute(x, m, np.ones(3))
+    J = r.jacobian
+    eps = 1e-7
+    worst = 0.0
+    for j in (0, 211):
+        for k in range(J.ptr[j], J.ptr[j + 1]):
+            i = J.col[k]
+            fd = np.empty(3)
+            for d in range(3):
+                xp, xm = x.copy(), x.copy()
+                xp[i, d] += eps
+                xm[i, d] -= eps
+                fd[d] = (dtfe.density(np.mod(xp, 1), m, box=1.0)[j]
+                         - dtfe.density(np.mod(xm, 1), m, box=1.0)[j]) / (2 * eps)
+            worst = max(worst, np.abs(fd - J.vec[k]).max() / np.abs(J.vec[J.ptr[j]:J.ptr[j + 1]]).max())
+    # central differences with eps = 1e-7: truncation ~eps^2, round-off ~1e-16/eps
+    assert worst < 1e-6
+
+
+def test_generic_eom_with_sph_jacobian_is_springel_hernquist():
+    """The generic EOM with the SPH Jacobian equals a direct evaluation of seed eq. 2.7."""
+    rng = np.random.default_rng(4)
+    x = clumpy(600, rng)
+    m = 0.5 + rng.random(len(x))
+    A = 0.5 + rng.random(len(x))
+    gamma = 5.0 / 3.0
+    r = get_estimator("sph").compute(x, m, np.ones(3))
+    est = sph.estimate(x, m, n_neighbours=50, box=1.0)
+    P = A * r.rho**gamma
+    a_generic = pressure_acceleration(r.jacobian, m, P, r.rho)
+    # direct eq. 2.7: a_i = -sum_j m_j [f_i P_i/rho_i^2 gW(h_i) + f_j P_j/rho_j^2 gW(h_j)]
+    pr = sph.pairs(x, est.h, box=1.0)
+    i, j, dx, rr = pr.i, pr.j, pr.dx, pr.r
+    e = dx / rr[:, None]                         # grad_i W(r_ij, h) = W'(r, h) e_ij
+    gi = dW_dr(rr, est.h[i])[:, None] * e
+    gj = dW_dr(rr, est.h[j])[:, None] * e
+    qi = (est.f * P / est.rho**2)[i][:, None]
+    qj = (est.f * P / est.rho**2)[j][:, None]
+    a = np.zeros_like(x)
+    np.add.at(a, i, -(m[j][:, None] * (qi * gi + qj * gj)))
+    np.add.at(a, j, +(m[i][:, None] * (qi * gi + qj * gj)))
+    assert np.allclose(a_generic, a, rtol=0, atol=1e-11 * np.abs(a).max())
+
+
+@pytest.mark.parametrize("name,n", [("sph", 512), ("dtfe", 343)])
+def test_momentum_conserved_over_100_steps(name, n):
+    rng = np.random.default_rng(5)
+    x = glass(n, 1.0, seed=3)
+    m = 0.5 + rng.random(n)
+    v = 0.3 * rng.standard_normal((n, 3))
+    p = Particles(x, v, m / m.sum(), 1.0 + 0.3 * rng.random(n))
+    sim = Simulation(p, name, box=1.0)
+    p0 = sim.momentum()
+    scale = (p.mass * np.abs(p.vel).sum(axis=1)).sum()
+    for _ in range(100):
+        sim.step()
+    # pairwise antisymmetric forces: conserved to round-off (~1e-16 per step and particle)
+    assert np.abs(sim.momentum() - p0).max() < 1e-13 * scale
+
+
+def _sound_wave(n_side_glass=512, amp=1e-3):
+    x = glass(n_side_glass, 1.0, seed=7)
+    k = 2 * np.pi
+    # a small-amplitude standing sound wave: velocity only, uniform entropy (smooth, adiabatic)
+    v = np.zeros_like(x)
+    v[:, 0] = amp * np.sin(k * x[:, 0])
+    return Particles(x, v, 1.0 / len(x), 1.0)
+
+
+def test_sph_energy_conserved_to_second_order_without_viscosity():
+    """KDK leapfrog: in smooth adiabatic flow the energy error is O(dt^2)."""
+    errs = []
+    for dt in (4e-3, 2e-3):
+        p = _sound_wave()
+        sim = Simulation(p, "sph", box=1.0, viscosity=None)
+        e0 = sim.energy()["total"]
+        for _ in range(int(round(0.2 / dt))):
+            sim.step(dt)
+        errs.append(abs(sim.energy()["total"] - e0) / e0)
+    # halving dt cuts the error by ~4 (second order); allow 2.5..6.5 for the oscillating
+    # leapfrog error, and an absolute bound well below the wave's energy (amp^2 ~ 1e-6)
+    assert 2.5 < errs[0] / errs[1] < 6.5
+    assert errs[0] < 1e-7
+
+
+def test_viscosity_converts_kinetic_to_thermal_energy():
+    """Pi_ij heats exactly what it decelerates: total energy conserved in a strong shock."""
+    n = 512
+    x = glass(n, 1.0, seed=2)
+    v = np.zeros_like(x)
+    v[:, 0] = np.where(x[:, 0] < 0.5, 1.0, -1.0)   # colliding flows, Mach ~ 1e3
+    p = Particles(x, v, 1.0 / n, 1e-6)
+    sim = Simulation(p, "sph", box=1.0, viscosity=Viscosity())
+    e0 = sim.energy()["total"]
+    sim.run(0.15)
+    e = sim.energy()
+    assert e["thermal"] > 0.2 * e0          # the shock has heated the gas
+    # no NaN, positive entropies (checked every step by the simulation) and energy kept:
+    # the residual is the leapfrog error of the Courant-limited shock step (~1e-3 measured)
+    assert abs(e["total"] - e0) / e0 < 0.01
+
+
+def test_high_speed_seam_crossing_is_galilean():
+    """A bulk flow at 20 sound speeds across the periodic seam leaves the gas unchanged."""
+    n = 512
+    x = glass(n, 1.0, seed=4)
+    for name in ("sph", "dtfe"):
+        p = Particles(x, np.array([20.0, -13.0, 7.0]), 1.0 / n, 1.0)
+        sim = Simulation(p, name, box=1.0)
+        sim.compute()
+        rho0 = sim.dens.rho.copy()
+        sim.run(0.3)                              # ~6 crossings of the box
+        v = p.vel - np.array([20.0, -13.0, 7.0])
+        c = np.sqrt(5 / 3 * np.mean(sim.forces.pressure / sim.dens.rho))
+        # the relative motion stays a small fraction of the sound speed
+        assert np.sqrt((v**2).sum(axis=1).mean()) < 0.1 * c
+        assert abs(np.mean(sim.dens.rho) / np.mean(rho0) - 1.0) < 0.02
+
+
+def test_lattice_start_runs_with_dtfe():
+    """An exact lattice (degenerate Delaunay) in uniform pressure stays exactly at rest."""
+    from hydro.ic import lattice
+    x = lattice(7, 1.0)
+    p = Particles(x, 0.0, 1.0 / len(x), 1.0)
+    sim = Simulation(p, "dtfe", box=1.0)
+    sim.compute()
+    assert np.abs(sim.acc).max() < 1e-10
+    for _ in range(5):
+        sim.step()
+    assert np.abs(p.vel).max() < 1e-10
+
+
+def test_bad_input_is_refused_clearly():
+    x = np.random.default_rng(0).random((100, 3))
+    with pytest.raises(ValueError, match="entropy"):
+        Particles(x, 0.0, 0.01, np.where(np.arange(100) == 5, -1.0, 1.0))
+    with pytest.raises(ValueError, match="mass"):
+        Particles(x, 0.0, np.where(np.arange(100) == 9, 0.0, 0.01), 1.0)
+    bad = x.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        Particles(bad, 0.0, 0.01, 1.0)
+    p = Particles(x, 0.0, 0.01, 1.0)
+    with pytest.raises(ValueError, match="valid names"):
+        Simulation(p, "mesh-free-magic", box=1.0)
+    with pytest.raises(ValueError, match="periodic box"):
+        Simulation(p, "dtfe", box=None).compute()
+    with pytest.raises(ValueError, match="outside the periodic box"):
+        Simulation(Particles(x * 2.0, 0.0, 0.01, 1.0), "sph", box=1.0)
+
+
+def test_blowup_stops_with_a_message():
+    x = glass(343, 1.0, seed=5)
+    p = Particles(x, 0.0, 1.0 / 343, 1.0)
+    sim = Simulation(p, "sph", box=1.0, dt_min=1e-3)
+    p.entropy[10] = 1e12                         # a particle 1e12 times hotter: dt collapses
+    sim.compute()
+    with pytest.raises(SimulationError, match="dt_min"):
+        sim.step()
