@@ -12,8 +12,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
-
 
 def _export_mesh(args) -> int:
     from dtfe import Tessellation, write_vtu
@@ -52,12 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     pm.add_argument("out", help="output .vtu file")
     pm.add_argument("--backend", default="qhull", choices=["qhull", "cgal"],
                     help="tessellation backend (default qhull)")
-    try:
-        from .run import add_run_parsers
-    except ImportError:
-        pass
-    else:
-        add_run_parsers(sub)
+    from .run import add_run_parsers
+    add_run_parsers(sub)
     return parser
 
 

@@ -58,6 +58,7 @@ DIMENSIONS: dict[str, tuple[int, int, int, int]] = {
     "number_density": (-3, 0, 0, 0),
     "energy": (2, 1, -2, 0),
     "specific_energy": (2, 0, -2, 0),
+    "pressure": (-1, 1, -2, 0),
     "rate": (0, 0, -1, 0),
 }
 

@@ -1,4 +1,21 @@
-"""Physics effects selected by name (see hydro.effects.base for the hooks)."""
-from .base import Effect
+"""Physics effects selected by name (see hydro.effects.base for the hooks).
 
-__all__ = ["Effect"]
+Every category has a "none" choice: an effect whose model is "none" (or an effect the scene
+does not list) is never called. Later issues add gravity, star formation, feedback and H2.
+"""
+from __future__ import annotations
+
+from .base import Effect
+from .cooling import Cooling
+
+REGISTRY: dict[str, type[Effect]] = {"cooling": Cooling}
+
+
+def make_effect(name: str, params: dict) -> Effect:
+    """An effect instance by registry name; unknown names list the valid ones."""
+    if name not in REGISTRY:
+        raise ValueError(f"unknown effect {name!r}; valid effects: {sorted(REGISTRY)}")
+    return REGISTRY[name](**params)
+
+
+__all__ = ["Effect", "Cooling", "REGISTRY", "make_effect"]

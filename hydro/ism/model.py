@@ -326,6 +326,16 @@ class ThermalModel:
         """t_cool = rho u / |Gamma - Lambda| [s]."""
         return self.rates(n_H, T, G0, Z).t_cool
 
+    def hydrogen_density(self, rho, Z=None) -> np.ndarray:
+        """n_H [cm^-3] of gas with mass density rho [g cm^-3] (inverse of density_point)."""
+        z = self.Z if Z is None else Z
+        return np.asarray(rho, dtype=float) / (M_H * (self.params[P_MHHE] + z * self.params[P_MMET]))
+
+    def mass_density(self, n_H, Z=None) -> np.ndarray:
+        """rho [g cm^-3] of gas with hydrogen density n_H [cm^-3]."""
+        z = self.Z if Z is None else Z
+        return np.asarray(n_H, dtype=float) * M_H * (self.params[P_MHHE] + z * self.params[P_MMET])
+
     def mean_molecular_weight(self, n_H, T, Z=None) -> np.ndarray:
         """mu [m_H] following x_e(T, n_H) (module docstring)."""
         return self.rates(n_H, T, Z=Z).mu

@@ -1,0 +1,112 @@
+"""Radiative cooling and heating of the ISM (seed ch. 2.3-2.4) as a hydro effect.
+
+The one thermal model of hydro.ism (the same functions the equilibrium curves use) applied
+to every gas particle over each step, operator split at fixed density: the entropy term
+-(gamma-1)/rho^gamma (Gamma - Lambda) of seed eq. 2.9 is integrated with the unconditionally
+stable implicit update of hydro.ism.integrate (temperature between its start value and the
+local equilibrium for any dt). Heating (photoelectric in a constant FUV field G0, cosmic rays)
+and the ionization balance are part of the model, so "cooling" here means the net rate
+Gamma - Lambda. The model names are those of hydro.ism: "A", "B", "C", "D",
+"dalgarno-mccray", "koyama-inutsuka", or "none" (no thermal physics: the effect does nothing).
+
+Units: the simulation's code units are converted to cgs at this boundary (hydro.units);
+the model needs physical units (units = "code"), and gamma = 5/3 (the model's u = 3/2 kT/mu).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..thermo import entropy_from_energy, specific_energy
+from .base import Effect
+
+
+class Cooling(Effect):
+    name = "cooling"
+    defaults = {"model": "D", "G0": 1.7, "zeta_cr": 1.8e-17, "Z": 1.0, "abundances": "solar",
+                "x_e": None, "eps": None, "pe_cutoff": True, "cr_heating": True,
+                "timestep_fraction": None}
+
+    def setup(self, sim):
+        from ..ism import ThermalModel
+        if self.params["model"] == "none":
+            self.model = None
+            return
+        if sim.units.name == "none":
+            raise ValueError("the cooling effect needs physical units: set [units] system = "
+                             "\"code\" (kpc, Msun, km/s) in the scene")
+        if abs(sim.gamma - 5.0 / 3.0) > 1e-12:
+            raise ValueError(f"the ISM thermal model assumes gamma = 5/3; the scene has "
+                             f"gamma = {sim.gamma}")
+        p = {k: v for k, v in self.params.items() if k != "timestep_fraction"}
+        self.model = ThermalModel(**p)
+        self.radiated = 0.0          # code energy units removed (+) / added (-) so far
+        sim.particles.add_field("Temperature")
+        sim.particles.add_field("ElectronFraction")
+        self._update_fields(sim)
+
+    def _state(self, sim):
+        u = sim.units
+        p = sim.particles
+        rho_cgs = u.to_cgs(sim.dens.rho, "density")
+        n_H = self.model.hydrogen_density(rho_cgs)
+        u_cgs = u.to_cgs(specific_energy(p.entropy, sim.dens.rho, sim.gamma), "specific_energy")
+        return n_H, u_cgs
+
+    def _update_fields(self, sim):
+        if sim.dens is None:
+            sim.compute()
+        n_H, u_cgs = self._state(sim)
+        from ..ism import temperature_from_energy
+        T = temperature_from_energy(self.model, n_H, u_cgs)
+        sim.particles.fields["Temperature"][:] = T
+        sim.particles.fields["ElectronFraction"][:] = self.model.electron_fraction(n_H, T)
+
+    def sources(self, sim, dt):
+        if self.model is None:
+            return
+        from ..ism import implicit_step
+        p = sim.particles
+        n_H, u0 = self._state(sim)
+        dt_s = sim.units.to_cgs(dt, "time")
+        T1, u1 = implicit_step(self.model, n_H, dt_s, u=u0)
+        u1_code = sim.units.from_cgs(u1, "specific_energy")
+        u0_code = sim.units.from_cgs(u0, "specific_energy")
+        self.radiated += float((p.mass * (u0_code - u1_code)).sum())
+        p.entropy[:] = entropy_from_energy(u1_code, sim.dens.rho, sim.gamma)
+        p.fields["Temperature"][:] = T1
+        p.fields["ElectronFraction"][:] = self.model.electron_fraction(n_H, T1)
+
+    def timestep(self, sim):
+        f = self.params["timestep_fraction"]
+        if f is None or self.model is None:
+            return np.inf
+        n_H, _ = self._state(sim)
+        t_cool = self.model.cooling_time(n_H, sim.particles.fields["Temperature"])
+        return float(sim.units.from_cgs(f * np.min(t_cool), "time"))
+
+    def diagnostics(self, sim):
+        if self.model is None:
+            return {}
+        T = sim.particles.fields["Temperature"]
+        m = sim.particles.mass
+        M = m.sum()
+        return {"cold": float(m[T < 300].sum() / M), "warm": float(m[T > 5000].sum() / M),
+                "T_median": float(np.median(T))}
+
+    def state(self):
+        return {"radiated": getattr(self, "radiated", 0.0)}
+
+    def restore(self, state):
+        self.radiated = float(state["radiated"])
+
+    def energy_change(self, sim):
+        # energy the gas has lost to radiation (negative of what was injected)
+        return -getattr(self, "radiated", 0.0)
+
+    def implements(self, hook):
+        if hook in ("sources", "timestep", "diagnostics", "energy_change") and \
+                self.params.get("model") == "none":
+            return False
+        if hook == "timestep" and self.params.get("timestep_fraction") is None:
+            return False
+        return super().implements(hook)
