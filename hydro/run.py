@@ -183,7 +183,10 @@ class Runner:
                     (self.out / "STOP").unlink(missing_ok=True)
                     return 130 if self._stop_requested else 0
                 if limit is not None and steps >= limit:
-                    break
+                    path = self.write_snapshot()
+                    self._log(f"max_steps = {limit} reached at t = {_fmt_time(sim.t, sim.units)}"
+                              f": wrote {path.name}; continue with --resume")
+                    return 0
             if sim.t >= self.t_end * (1 - 1e-12) and not self._last_is_current():
                 self.write_snapshot()
             self._log(f"done: t = {_fmt_time(sim.t, sim.units)} in {sim.step_count} steps; "

@@ -258,10 +258,20 @@ def build(resolved: dict):
             if system.name == "none":
                 raise ValueError("[ic] temperature needs physical units ([units] system = 'code');"
                                  " give a dimensionless pressure instead")
-            model = _composition_model(q)
-            nh = n_H if n_H is not None else float(model.hydrogen_density(system.to_cgs(rho, "density")))
-            u = system.from_cgs(float(model.specific_energy(nh, icq["temperature"])), "specific_energy")
-            A = entropy_from_energy(u, rho, gamma)
+            c = q["effects"].get("cooling")
+            if c and c.get("model", "D") != "none":
+                # mu follows the cooling model's ionization balance at (n_H, T)
+                model = _composition_model(q)
+                nh = n_H if n_H is not None else float(
+                    model.hydrogen_density(system.to_cgs(rho, "density")))
+                u_cgs = float(model.specific_energy(nh, icq["temperature"]))
+            else:
+                # no thermal physics in the scene: neutral atomic gas of the solar set
+                from .ism.abundances import composition_constants
+                k = composition_constants("solar")
+                mu = (k["mass_HHe"] + k["mass_metals"]) / (1 + k["y_He"] + k["metals"])
+                u_cgs = float(U.temperature_to_specific_energy(icq["temperature"], mu))
+            A = entropy_from_energy(system.from_cgs(u_cgs, "specific_energy"), rho, gamma)
         elif icq["pressure"] is not None:
             A = entropy_from_pressure(icq["pressure"], rho, gamma)
         else:

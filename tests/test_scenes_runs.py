@@ -1,0 +1,183 @@
+"""Scenes, the run loop's effect hooks, snapshots, restarts and the CLI."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from hydro import scene as S
+from hydro.effects import REGISTRY, Effect
+from hydro.run import Runner
+from hydro.snapshot import Snapshot, write_snapshot
+from hydro.units import CODE, MYR
+
+
+def test_shipped_scenes_resolve():
+    names = set(S.shipped_scenes())
+    assert {"sod", "sedov", "two-phase-box", "two-phase-box-small"} <= names
+    for name in names:
+        r = S.load(name)
+        assert r["scene"]["name"] == name
+    box = S.load("two-phase-box")
+    q = S.quantities(box)
+    assert q["domain"]["box"][0] == pytest.approx(0.6)                      # kpc
+    assert CODE.to_cgs(q["run"]["t_end"], "time") / MYR == pytest.approx(20.0)
+    assert q["ic"]["density"] == ("n_H", pytest.approx(0.3))
+
+
+def test_overrides_with_units_and_clear_errors():
+    r = S.load("two-phase-box-small", ["run.t_end='5 Myr'", "ic.n=1000",
+                                       "effects.cooling.G0=10", "hydro.estimator='dtfe'"])
+    q = S.quantities(r)
+    assert CODE.to_cgs(q["run"]["t_end"], "time") / MYR == pytest.approx(5.0)
+    assert r["ic"]["n"] == 1000 and r["effects"]["cooling"]["G0"] == 10
+    assert r["run"]["output"].endswith("dtfe")
+    with pytest.raises(ValueError, match="valid keys.*'t_end'"):
+        S.load("sod", ["run.t_edn=1.0"])
+    with pytest.raises(ValueError, match="valid effects.*cooling"):
+        S.load("sod", ["effects.cooolng.model='D'"])
+    with pytest.raises(ValueError, match="valid sections"):
+        S.load("sod", ["hydor.estimator='sph'"])
+    with pytest.raises(ValueError, match="time.*expected|dimension"):
+        S.load("two-phase-box", ["run.t_end='3 kpc'"])
+    with pytest.raises(ValueError, match="shipped scenes"):
+        S.load("no-such-scene")
+    with pytest.raises(ValueError, match="valid names"):
+        S.load("sod", ["hydro.estimator='voronoi'"])
+
+
+class Spy(Effect):
+    """An effect whose every hook raises: if the loop ever entered it, the run would fail."""
+    name = "spy"
+
+    def accelerations(self, sim):
+        raise AssertionError("spy.accelerations entered")
+
+    def sources(self, sim, dt):
+        raise AssertionError("spy.sources entered")
+
+    def timestep(self, sim):
+        raise AssertionError("spy.timestep entered")
+
+
+def test_disabled_effects_are_never_entered(tmp_path, monkeypatch):
+    import hydro.ism
+    def forbidden(*a, **k):
+        raise AssertionError("ISM rates evaluated in a scene without cooling")
+    # a scene without cooling never touches the ISM solver ...
+    monkeypatch.setattr(hydro.ism, "implicit_step", forbidden)
+    monkeypatch.setattr(hydro.ism.ThermalModel, "rates", forbidden)
+    monkeypatch.setitem(REGISTRY, "spy", Spy)
+    r = S.load("sod", ["ic.n=1280", "run.t_end=0.01", "run.snapshot_every=0.01"])
+    Runner(r, out=tmp_path / "a", quiet=True).run()
+    # ... nor does one whose cooling model is "none" (each category has a "none" choice)
+    r = S.load("two-phase-box-small", ["ic.n=512", "run.t_end='0.5 Myr'",
+                                       "effects.cooling.model='none'"])
+    runner = Runner(r, out=tmp_path / "b", quiet=True)
+    assert not runner.sim._hooks["sources"]
+    runner.run()
+    # an effect listed in no scene is never called even though it is registered
+    assert all(not isinstance(e, Spy) for e in runner.sim.effects)
+
+
+def test_cooling_scene_cools(tmp_path):
+    r = S.load("two-phase-box-small", ["ic.n=512", "run.t_end='3 Myr'", "run.snapshot_every='1 Myr'"])
+    runner = Runner(r, out=tmp_path, quiet=True)
+    runner.run()
+    T = runner.sim.particles.fields["Temperature"]
+    # tcool(0.3 cm^-3, 1e4 K) = 0.43 Myr: after 3 Myr the gas has left 1e4 K for the
+    # ~5000-8000 K end of the warm branch (hydro.ism equilibrium, see README)
+    assert np.median(T) < 9000 and T.min() > 10
+    snaps = runner.snapshot_paths()
+    assert len(snaps) == 4                              # t = 0, 1, 2, 3 Myr
+    log = (tmp_path / "run.log").read_text()
+    assert "cold=" in log and "warm=" in log and "ETA" in log
+
+
+def _final(tmp, overrides, stop_after=None):
+    r = S.load("two-phase-box-small", overrides)
+    runner = Runner(r, out=tmp, quiet=True)
+    if stop_after is not None:
+        runner.run(max_steps=stop_after)        # stops with a snapshot, like STOP or Ctrl-C
+        runner2 = Runner(r, out=tmp, resume=True, quiet=True)
+        runner2.run()
+        return runner2.sim.particles
+    runner.run()
+    return runner.sim.particles
+
+
+@pytest.mark.parametrize("estimator", ["sph", "dtfe"])
+def test_restart_is_bit_for_bit(tmp_path, estimator):
+    ov = ["ic.n=400", "run.t_end='4 Myr'", "run.snapshot_every='10 Myr'",
+          f"hydro.estimator='{estimator}'"]
+    straight = _final(tmp_path / "straight", ov)
+    resumed = _final(tmp_path / "resumed", ov, stop_after=4)
+    for name in ("pos", "vel", "entropy", "mass", "ids"):
+        assert np.array_equal(getattr(straight, name), getattr(resumed, name)), name
+    assert np.array_equal(straight.fields["Temperature"], resumed.fields["Temperature"])
+
+
+def test_snapshot_write_is_atomic(tmp_path, monkeypatch):
+    from hydro.particles import Particles
+    p = Particles(np.random.default_rng(0).random((50, 3)), 0.0, 1.0, 1.0)
+    path = tmp_path / "snap.hdf5"
+    write_snapshot(path, p, 1.0, 1.0, CODE)
+    before = path.read_bytes()
+
+    def crash(*a, **k):
+        raise KeyboardInterrupt("killed during the write")
+    import hydro.snapshot
+    monkeypatch.setattr(hydro.snapshot.os, "replace", crash)
+    with pytest.raises(KeyboardInterrupt):
+        write_snapshot(path, p, 2.0, 1.0, CODE)
+    # the previous snapshot is untouched and still readable
+    assert path.read_bytes() == before
+    assert Snapshot(path).time == 1.0
+
+
+def test_snapshot_layout_and_yt(tmp_path):
+    r = S.load("two-phase-box-small", ["ic.n=512", "run.t_end='0.5 Myr'"])
+    runner = Runner(r, out=tmp_path, quiet=True)
+    runner.run()
+    path = runner.snapshot_paths()[-1]
+    with h5py.File(path) as f:
+        for key in ("BoxSize", "NumPart_ThisFile", "NumPart_Total", "MassTable", "Time"):
+            assert key in f["Header"].attrs
+        for key in ("Coordinates", "Velocities", "Masses", "ParticleIDs", "InternalEnergy",
+                    "Density", "SmoothingLength", "Temperature"):
+            assert key in f["PartType0"]
+        assert f["Code"].attrs["FormatVersion"] >= 1
+        assert "two-phase-box-small" in f["Parameters"].attrs["json"]
+    from hydro.snapshot import load_yt
+    ds = load_yt(path)
+    ad = ds.all_data()
+    rho = ad["PartType0", "Density"].to("g/cm**3").value
+    with h5py.File(path) as f:
+        ours = f["PartType0/Density"][...] * CODE.density
+    assert np.allclose(np.sort(rho), np.sort(ours), rtol=1e-10)
+
+
+def test_cli_scenes_help_and_export_mesh(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "hydro.cli", "scenes"], capture_output=True,
+                         text=True, check=True).stdout
+    assert "two-phase-box-small" in out and "sedov" in out
+    helptext = subprocess.run([sys.executable, "-m", "hydro.cli", "run", "--help"],
+                              capture_output=True, text=True, check=True).stdout
+    assert "--resume" in helptext and "STOP" in helptext
+    r = S.load("two-phase-box-small", ["ic.n=512", "run.t_end='0.2 Myr'"])
+    runner = Runner(r, out=tmp_path, quiet=True)
+    runner.run()
+    snap = runner.snapshot_paths()[-1]
+    vtu = tmp_path / "mesh.vtu"
+    subprocess.run([sys.executable, "-m", "hydro.cli", "export-mesh", str(snap), str(vtu)],
+                   check=True, capture_output=True)
+    import meshio
+    mesh = meshio.read(vtu)
+    assert "tetra" in mesh.cells_dict
+    assert {"density_dtfe", "Temperature", "velocity"} <= set(mesh.point_data)
+    P = mesh.points[mesh.cells_dict["tetra"]]
+    V = np.abs(np.linalg.det(P[:, 1:] - P[:, :1])).sum() / 6
+    assert V == pytest.approx(0.6**3, rel=1e-10)
