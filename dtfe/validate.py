@@ -15,7 +15,7 @@ import numpy as np
 _SHOW = 8  # how many offending indices a message lists
 
 
-def _indices_text(idx) -> str:
+def indices_text(idx) -> str:
     idx = np.asarray(idx).ravel()
     head = ", ".join(str(int(i)) for i in idx[:_SHOW])
     more = f", ... ({idx.size} in all)" if idx.size > _SHOW else ""
@@ -35,7 +35,7 @@ def as_positions(positions, ndims=(2, 3)) -> np.ndarray:
         raise ValueError(f"need at least D + 1 = {d + 1} particles in {d}D; got {n}")
     bad = ~np.isfinite(x).all(axis=1)
     if bad.any():
-        raise ValueError(f"positions of particles {_indices_text(np.flatnonzero(bad))} are "
+        raise ValueError(f"positions of particles {indices_text(np.flatnonzero(bad))} are "
                          "NaN or infinite; remove those particles or fix their coordinates")
     return x
 
@@ -52,11 +52,11 @@ def as_masses(masses, n: int) -> np.ndarray:
         raise ValueError(f"masses must be a scalar or have shape ({n},); got {m.shape}")
     bad = ~np.isfinite(m)
     if bad.any():
-        raise ValueError(f"masses of particles {_indices_text(np.flatnonzero(bad))} are NaN "
+        raise ValueError(f"masses of particles {indices_text(np.flatnonzero(bad))} are NaN "
                          "or infinite; give every particle a finite positive mass")
     bad = m <= 0.0
     if bad.any():
-        raise ValueError(f"masses of particles {_indices_text(np.flatnonzero(bad))} are not "
+        raise ValueError(f"masses of particles {indices_text(np.flatnonzero(bad))} are not "
                          "positive; remove massless particles or give them a positive mass")
     return np.ascontiguousarray(m)
 
@@ -82,7 +82,7 @@ def check_inside_box(x: np.ndarray, box: np.ndarray) -> None:
     """Raise ValueError if any particle lies outside the periodic box [0, L)^D."""
     bad = ((x < 0.0) | (x >= box)).any(axis=1)
     if bad.any():
-        raise ValueError(f"particles {_indices_text(np.flatnonzero(bad))} lie outside the "
+        raise ValueError(f"particles {indices_text(np.flatnonzero(bad))} lie outside the "
                          f"periodic box [0, L) with L = {box.tolist()}; wrap them first, e.g. "
                          "positions = np.mod(positions, box)")
 
@@ -93,7 +93,7 @@ def raise_duplicates(pairs) -> None:
     idx = np.unique(pairs)
     shown = "; ".join(f"{int(a)} = {int(b)}" for a, b in pairs[:_SHOW])
     more = f" ... ({len(pairs)} pairs in all)" if len(pairs) > _SHOW else ""
-    raise ValueError(f"particles {_indices_text(idx)} have duplicate positions ({shown}{more});"
+    raise ValueError(f"particles {indices_text(idx)} have duplicate positions ({shown}{more});"
                      " merge duplicates (adding their masses) or displace them slightly")
 
 

@@ -88,12 +88,12 @@ class SPHEstimator(Estimator):
     def compute(self, pos, mass, box) -> DensityResult:
         guess = self._h_prev if (self._h_prev is not None and len(self._h_prev) == len(pos)) else None
         est = sph.estimate(pos, mass, n_neighbours=self.n_neighbours, box=box,
-                           rho_floor=self.rho_floor, h_guess=guess, neighbours=True)
+                           rho_floor=self.rho_floor, h_guess=guess, neighbours=True, pairs=True)
         self._h_prev = est.h
         nb = est.neighbours
         ndim = pos.shape[1]
         ptr, col, vec = _sph_rows(nb.offsets, nb.indices, nb.dx, nb.r, est.f, est.h, mass, ndim)
-        pr = sph.pairs(pos, est.h, box=box)
+        pr = est.pairs
         B = _pair_vectors(pr.i, pr.j, pr.dx, pr.r, est.h, mass, ndim)
         info = {"max_residual": est.max_residual, "unconverged": est.n_unconverged,
                 "mean_neighbours": float(nb.counts.mean())}

@@ -1,0 +1,262 @@
+"""SPH density estimates at the particles.
+
+- gather form (seed eq. 2.3): rho_i = sum_j m_j W(r_ij, h_i), the particle itself included,
+  with h_i from the Springel-Hernquist constraint with floor (eq. 2.6, sph.smoothing);
+- the Hernquist & Katz (1989) symmetrised form used in the seed's DTFE comparison (eq. 7.2):
+  rho_i = 1/2 sum_j m_j (W(r_ij, h_i) + W(r_ij, h_j)), with the same h;
+- the grad-h factor (eq. 2.8) f_i = (1 + h_i / (D (rho_i + rho_tilde)) d rho_i / d h_i)^-1,
+  which the Springel-Hernquist equation of motion (eq. 2.7) needs.
+
+``density`` returns (rho, h); ``estimate`` returns everything a hydro step needs (rho, h, f,
+drho/dh, the gather neighbour lists, solver diagnostics) and accepts the previous step's h as
+a starting guess, so that a step costs one neighbour gather and one or two Newton iterations.
+
+Input checks go through dtfe.validate, so SPH and DTFE reject bad input with the same
+messages; duplicate positions are found as zero-distance candidates of the h solve.
+Units: positions and h in one length unit, masses in one mass unit, rho in mass / length^D.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from dtfe import validate
+
+from . import parallel, smoothing
+from . import tree as _tree
+from .kernel import SUPPORT, kernel, kernel_dh
+from .neighbours import (Neighbours, Pairs, buffers, check_support, gather_lists, group,
+                         leaf_max, pair_lists, support_radii)
+
+
+
+@dataclass
+class Estimate:
+    """Result of :func:`estimate`; arrays in the caller's particle order.
+
+    rho        gather density, eq. 2.3 (the density in the constraint eq. 2.6)
+    h          smoothing lengths (kernel support 2h), solving eq. 2.6
+    f          grad-h factor of eq. 2.8
+    drho_dh    d rho_i / d h_i at fixed positions
+    rho_sym    symmetrised density, eq. 7.2 (None unless asked for)
+    neighbours gather lists (r_ij < 2 h_i, j != i) with separations (None unless asked for)
+    pairs      pairs i < j with r_ij < 2 max(h_i, h_j) with separations (None unless asked for)
+    residual   phi_i / (m_bar N_nb), the relative constraint residual
+    iterations constraint evaluations (Newton or bisection steps) per particle
+    gathers    neighbour gathers per particle (1 unless the first search radius was short)
+    converged  False where h was capped (see sph.smoothing) or the iteration cap was hit
+    """
+    rho: np.ndarray
+    h: np.ndarray
+    f: np.ndarray
+    drho_dh: np.ndarray
+    residual: np.ndarray
+    iterations: np.ndarray
+    gathers: np.ndarray
+    converged: np.ndarray
+    n_neighbours: float
+    rho_floor: float
+    box: np.ndarray | None
+    rho_sym: np.ndarray | None = None
+    neighbours: Neighbours | None = None
+    pairs: Pairs | None = None
+
+    @property
+    def n_unconverged(self) -> int:
+        return int((~self.converged).sum())
+
+    @property
+    def max_residual(self) -> float:
+        """Largest relative constraint residual among the converged particles."""
+        r = np.abs(self.residual[self.converged])
+        return float(r.max()) if r.size else 0.0
+
+
+# ---------------------------------------------------------------------------- kernel sums
+@njit(nogil=True, cache=True)
+def _sums(l0, l1, tree, mass, h, H, node_H, symmetric, rho, drho):
+    """Per row of leaves l0..l1: the gather rho and drho/dh at fixed h (symmetric=False), or
+    the symmetrised rho of eq. 7.2."""
+    pos, perm, start, end, leaves = tree.pos, tree.perm, tree.start, tree.end, tree.leaves
+    ndim = pos.shape[1]
+    reach = node_H[0] if symmetric else 0.0
+    stack = np.empty(_tree._STACK, dtype=np.int64)
+    rows, cpos, d2 = buffers(256, ndim)
+    for li in range(l0, l1):
+        leaf = leaves[li]
+        R = leaf_max(tree, leaf, H)
+        cnt, rows, cpos, d2 = group(tree, leaf, R, H, node_H, symmetric, stack, rows, cpos, d2)
+        wr = _tree.group_needs_wrap(tree, leaf, max(R, reach))
+        for t in range(start[leaf], end[leaf]):
+            r = perm[t]
+            _tree.member_distance2(tree, pos[r], cpos, cnt, wr, d2)
+            s, ds = 0.0, 0.0
+            for k in range(cnt):
+                j = rows[k]
+                rr = np.sqrt(d2[k])
+                if symmetric:
+                    s += 0.5 * mass[j] * (kernel(rr, h[r], ndim) + kernel(rr, h[j], ndim))
+                else:
+                    s += mass[j] * kernel(rr, h[r], ndim)
+                    ds += mass[j] * kernel_dh(rr, h[r], ndim)
+            rho[r] = s
+            drho[r] = ds
+
+
+def _kernel_sums(t, mass_rows, h_rows, symmetric, n_threads=None):
+    n = h_rows.size
+    H = SUPPORT * h_rows
+    node_H = _tree.node_max(t, H) if symmetric else H
+    rho, drho = np.zeros(n), np.zeros(n)
+    parallel.run(_sums, t.leaves.size, t, mass_rows, h_rows, H, node_H, symmetric, rho, drho,
+                 n_threads=n_threads)
+    return rho, drho
+
+
+def _to_input(t, a):
+    out = np.empty_like(a)
+    out[t.row_orig] = a
+    return out
+
+
+def _prepare(positions, masses, box, h=None):
+    x, m, b = validate.particle_set(positions, masses, box)
+    if m is None:
+        raise ValueError("masses are required for a density")
+    if h is None:
+        return x, m, b, None
+    H = support_radii(h, len(x))
+    check_support(H, b)
+    return x, m, b, H / SUPPORT
+
+
+def kernel_density(positions, masses, h, box=None, threads=None):
+    """Gather density at fixed smoothing lengths (eq. 2.3) and its derivative d rho_i / d h_i.
+
+    No constraint is solved: this is the kernel sum for the h given (scalar or (N,)).
+    Returns (rho, drho_dh).
+    """
+    x, m, b, h = _prepare(positions, masses, box, h)
+    t = _tree.build(x, b)
+    rho, drho = _kernel_sums(t, m[t.row_orig], h[t.row_orig], False, threads)
+    return _to_input(t, rho), _to_input(t, drho)
+
+
+def symmetrized_density(positions, masses, h, box=None, threads=None):
+    """Hernquist & Katz symmetrised density (eq. 7.2) at fixed smoothing lengths."""
+    x, m, b, h = _prepare(positions, masses, box, h)
+    t = _tree.build(x, b)
+    rho, _ = _kernel_sums(t, m[t.row_orig], h[t.row_orig], True, threads)
+    return _to_input(t, rho)
+
+
+# ---------------------------------------------------------------------------- with eq. 2.6
+def _check_parameters(n_neighbours, rho_floor, m, ndim):
+    if not (np.isfinite(n_neighbours) and n_neighbours > 0):
+        raise ValueError(f"n_neighbours must be finite and positive; got {n_neighbours}")
+    if not (np.isfinite(rho_floor) and rho_floor >= 0):
+        raise ValueError(f"rho_floor must be finite and >= 0; got {rho_floor}")
+    need = smoothing.self_term(ndim) * m / m.mean()
+    bad = need >= n_neighbours
+    if bad.any():
+        raise ValueError(
+            f"n_neighbours = {n_neighbours} is too small for particles "
+            f"{validate.indices_text(np.flatnonzero(bad))}: their own mass alone fills the "
+            f"constraint (eq. 2.6 needs n_neighbours > {smoothing.self_term(ndim):.4g} m_i / "
+            f"m_bar, here up to {need.max():.4g}); raise n_neighbours")
+
+
+def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: float = 0.0,
+             h_guess=None, symmetrized: bool = False, neighbours: bool = True,
+             pairs: bool = False, tol: float = 1e-13, max_iter: int = 100, sort: bool = True,
+             leaf_size: int = 12, threads: int | None = None) -> Estimate:
+    """SPH density with adaptive smoothing lengths (seed eqs. 2.3, 2.6, 2.8, 7.2).
+
+    Parameters
+    ----------
+    positions : (N, D) array, D = 2 or 3; masses : (N,) or scalar, positive (may differ).
+    n_neighbours : N_nb of eq. 2.6 (neighbours inside the support 2h for a uniform set).
+    box : None (open set) or the periodic side lengths (scalar for a cube); positions in [0, L).
+    rho_floor : the seed's rho_tilde (mass / length^D); caps h for isolated particles.
+    h_guess : None or (N,) starting smoothing lengths, e.g. the previous time step's.
+    symmetrized : also compute the Hernquist-Katz density (eq. 7.2) as ``rho_sym``.
+    neighbours : also return the gather lists (CSR) with separations.
+    pairs : also return the symmetric pairs (as sph.pairs) with separations.
+    tol : relative constraint residual |phi| / (m_bar N_nb) to stop at.
+    max_iter : cap on constraint evaluations per particle.
+    sort, leaf_size : tree options (sph.tree); results do not depend on them beyond round-off.
+    threads : worker threads (default: numba's thread count); results do not depend on it.
+    """
+    x, m, b, _ = _prepare(positions, masses, box)
+    n, ndim = x.shape
+    _check_parameters(float(n_neighbours), float(rho_floor), m, ndim)
+    Mr = float(m.mean() * n_neighbours)
+    cvol = smoothing.volume_constant(ndim)
+    t = _tree.build(x, b, leaf_size=leaf_size, sort=sort)
+
+    # search radius caps: the floor's H_max, the minimum image, the open set's extent
+    caps = []
+    if rho_floor > 0:
+        caps.append((Mr / (cvol * rho_floor)) ** (1.0 / ndim) * (1.0 + 1e-9))
+    if b is not None:
+        caps.append(0.5 * b.min())
+        volume = float(np.prod(b))
+    else:
+        ext = x.max(axis=0) - x.min(axis=0)
+        caps.append(SUPPORT * max(float(np.sqrt((ext ** 2).sum())), 1e-300))
+        volume = float(np.prod(ext[ext > 0])) if (ext > 0).all() else 0.0
+    R_cap = min(caps)
+    if volume > 0:
+        h_start = 0.5 * (Mr / (cvol * m.sum() / volume)) ** (1.0 / ndim)
+    else:  # a flat open set: start from a fraction of its extent and let the search grow
+        h_start = 0.05 * R_cap
+    h_start = min(h_start, R_cap / SUPPORT)
+
+    if h_guess is None:
+        hg, margin = np.empty(0), 1.15
+    else:
+        hg = support_radii(h_guess, n)[t.row_orig] / SUPPORT
+        margin = 1.05
+    h, rho, drho, resid, evals, gathers, status, dup = smoothing.solve(
+        t, m[t.row_orig], hg, Mr, float(rho_floor), R_cap, h_start, margin, float(tol),
+        int(max_iter), threads)
+    if dup.any():
+        rows = np.flatnonzero(dup)
+        same = np.array(smoothing.coincident(t, rows), dtype=np.int64).reshape(-1, 2)
+        same = np.sort(t.row_orig[same], axis=1)
+        validate.raise_duplicates(np.unique(same, axis=0))
+
+    f = 1.0 / (1.0 + h / (ndim * (rho + rho_floor)) * drho)
+    res = Estimate(rho=_to_input(t, rho), h=_to_input(t, h), f=_to_input(t, f),
+                   drho_dh=_to_input(t, drho), residual=_to_input(t, resid),
+                   iterations=_to_input(t, evals), gathers=_to_input(t, gathers),
+                   converged=_to_input(t, status == smoothing.CONVERGED),
+                   n_neighbours=float(n_neighbours), rho_floor=float(rho_floor), box=b)
+    if symmetrized:
+        res.rho_sym = _to_input(t, _kernel_sums(t, m[t.row_orig], h, True, threads)[0])
+    if neighbours:
+        res.neighbours = gather_lists(t, SUPPORT * h, threads)
+    if pairs:
+        res.pairs = pair_lists(t, SUPPORT * h, threads)
+    return res
+
+
+def density(positions, masses, n_neighbours: float = 50, box=None, rho_floor: float = 0.0,
+            symmetrized: bool = False, threads: int | None = None):
+    """SPH density at the particles and their smoothing lengths, (rho, h).
+
+    rho is the gather density of seed eq. 2.3 with h_i solving the Springel-Hernquist
+    constraint with floor rho_floor (= the seed's rho_tilde, eq. 2.6, kernel support 2h
+    holding n_neighbours neighbours); with ``symmetrized=True`` it is the Hernquist & Katz
+    form of eq. 7.2 with the same h. Warns (RuntimeWarning) if some h did not converge.
+    """
+    est = estimate(positions, masses, n_neighbours=n_neighbours, box=box, rho_floor=rho_floor,
+                   symmetrized=symmetrized, neighbours=False, threads=threads)
+    if est.n_unconverged:
+        warnings.warn(f"{est.n_unconverged} smoothing lengths did not converge (capped at the "
+                      "search limit, see sph.smoothing); set rho_floor > 0 for isolated "
+                      "particles", RuntimeWarning, stacklevel=2)
+    return (est.rho_sym if symmetrized else est.rho), est.h

@@ -1,0 +1,39 @@
+"""Run a numba kernel over work items on several threads.
+
+The per-particle passes are compiled as serial ``nogil`` numba functions that take a range of
+work items [start, stop) and write their own slots of preallocated outputs; this module
+splits the items into chunks and runs them on a thread pool. Compared with ``prange`` this
+halves the compile time of every pass (numba's parallel back end compiles each function
+twice) and lets the caller choose the thread count. Results do not depend on the number of
+threads or on the chunking: every item is computed by the same code from the same inputs.
+"""
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numba
+
+_CHUNKS_PER_THREAD = 8  # small chunks balance uneven work (clustered particles)
+
+
+def threads(n: int | None = None) -> int:
+    """The thread count to use: ``n`` or numba's (NUMBA_NUM_THREADS / set_num_threads)."""
+    if n is None:
+        return numba.get_num_threads()
+    n = int(n)
+    if n < 1:
+        raise ValueError(f"threads must be at least 1; got {n}")
+    return n
+
+
+def run(kernel, n_items: int, *args, n_threads: int | None = None) -> None:
+    """Call ``kernel(start, stop, *args)`` over chunks covering range(n_items)."""
+    t = threads(n_threads)
+    if t == 1 or n_items <= 1:
+        kernel(0, n_items, *args)
+        return
+    n_chunks = min(n_items, t * _CHUNKS_PER_THREAD)
+    edges = [(k * n_items) // n_chunks for k in range(n_chunks + 1)]
+    with ThreadPoolExecutor(max_workers=t) as pool:
+        for f in [pool.submit(kernel, a, b, *args) for a, b in zip(edges[:-1], edges[1:])]:
+            f.result()

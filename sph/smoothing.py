@@ -1,0 +1,297 @@
+"""Adaptive smoothing lengths from the Springel & Hernquist (2002) constraint with the seed's
+density floor (seed eq. 2.6):
+
+    phi_i(h_i) = c_D H_i^D (rho_i(h_i) + rho_tilde) - m_bar N_nb = 0,     H_i = 2 h_i,
+
+with c_3 = 4 pi / 3 (c_2 = pi), rho_i(h) = sum_j m_j W(r_ij, h) the density of eq. 2.3 (the
+particle itself included), m_bar the mean particle mass and N_nb the target neighbour number.
+
+Convention. The seed prints eq. 2.6 with h_i, which is ambiguous between the smoothing length
+and the kernel support; we take H_i = 2 h_i, the support of the M4 kernel, as Springel &
+Hernquist (2002) and pynbody do, so that N_nb counts the neighbours inside the support (for a
+uniform set, about N_nb particles lie within 2 h_i). With the seed's printed h the same N_nb
+would mean 8 times fewer neighbours in 3D. f_i (eq. 2.8) does not depend on this choice.
+
+Root finding (seed sec. 2.2.3). phi_i is non-decreasing in h (h^D W(r, h) grows with h for the
+M4 kernel) and equals (2^D c_D sigma_D) m_i - m_bar N_nb < 0 as h -> 0, so the root is unique
+and bracketed by (0, R/2] once phi(R/2) >= 0, R being the radius within which the particle's
+candidates were gathered. Newton-Raphson on u = h^D (exact in one step for a uniform medium)
+is used while its step stays inside the bracket, bisection otherwise. When the root lies
+beyond R/2, R grows (by the factor a uniform density would need) and the candidates are
+gathered again.
+
+Caps. With rho_tilde > 0 the root satisfies c_D H^D rho_tilde < m_bar N_nb, so H never exceeds
+H_max = (m_bar N_nb / (c_D rho_tilde))^(1/D); an isolated particle (only its own mass inside
+the support) reaches H_iso = H_max (1 - 2^D c_D sigma_D m_i / (m_bar N_nb))^(1/D) (for equal
+masses and N_nb = 50 in 3D: 0.923 H_max; the seed's H_max neglects the particle's own
+contribution m_i W(0, h)). With rho_tilde = 0 there is no cap: an isolated particle's support
+grows until it holds the mass of enough others (in an open set of N > 3 N_nb / 32 equal
+masses a root always exists, as every weight w(q) -> 1 for h -> inf). The search stops at
+h = the diagonal of an open set's bounding box (the support then holds every particle) and at
+H = L/2 in a periodic box (the minimum-image limit); particles stopped there, or by the
+iteration cap, are reported as not converged.
+
+Units: lengths and masses as given; rho in mass / length^D, drho/dh in mass / length^(D+1).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from . import parallel
+from . import tree as _tree
+from .neighbours import buffers, group, leaf_max
+from .kernel import SUPPORT, shape, shape_derivative, sigma
+
+CONVERGED, CAPPED, MAX_ITER = 0, 1, 2
+LEAF_BLOCK = 32   # leaves per work item; each starts afresh (results thread-count independent)
+_BEYOND = 1
+_LOCAL = 64       # particles along the Morton curve used for a leaf's first guess of h
+
+
+def volume_constant(ndim: int) -> float:
+    """c_D of eq. 2.6: the volume of the unit ball, 4 pi/3 in 3D and pi in 2D."""
+    return 4.0 * math.pi / 3.0 if ndim == 3 else math.pi
+
+
+def self_term(ndim: int) -> float:
+    """c_D H^D W(0, h) for H = 2h: the particle's own contribution to eq. 2.6, in units of m_i
+    (32/3 in 3D, 40/7 in 2D). The constraint has a root only if m_bar N_nb exceeds it."""
+    return volume_constant(ndim) * SUPPORT ** ndim * (1.0 / math.pi if ndim == 3
+                                                     else 10.0 / (7.0 * math.pi))
+
+
+@njit(cache=True)
+def _evaluate(d, m, cnt, h, ndim, cvol, rho_floor):
+    """rho, drho/dh, c_D H^D (rho + rho_tilde) and its h-derivative for candidates d, m."""
+    inv = 1.0 / h
+    s1 = 0.0  # sum m w(q)
+    s2 = 0.0  # sum m q (-w'(q)) >= 0
+    for k in range(cnt):
+        q = d[k] * inv
+        if q < 2.0:
+            s1 += m[k] * shape(q)
+            s2 -= m[k] * q * shape_derivative(q)
+    sg = sigma(ndim)
+    hd = h * h * h if ndim == 3 else h * h
+    rho = sg * s1 / hd
+    drho = -sg * (ndim * s1 - s2) / (hd * h)
+    two_d = 8.0 if ndim == 3 else 4.0
+    vol = cvol * two_d * hd
+    content = cvol * two_d * sg * s1 + vol * rho_floor
+    dcontent = (cvol * two_d * sg * s2 + ndim * vol * rho_floor) * inv
+    return rho, drho, content, dcontent
+
+
+@njit(cache=True)
+def solve_one(d, m, cnt, h0, h_top, ndim, cvol, Mr, rho_floor, tol, max_iter):
+    """Root of phi(h) in (0, h_top] for one particle's candidates (distances d, masses m).
+
+    Returns (h, rho, drho_dh, phi, evaluations, status); status _BEYOND means phi(h_top) < 0,
+    MAX_ITER that the iteration cap was hit. rho, drho_dh, phi are evaluated at the returned h.
+    """
+    lo, hi = 0.0, h_top
+    hi_known = False
+    h = min(h0, h_top)
+    rho = drho = phi = 0.0
+    for it in range(1, max_iter + 1):
+        rho, drho, content, dcontent = _evaluate(d, m, cnt, h, ndim, cvol, rho_floor)
+        phi = content - Mr
+        if abs(phi) <= tol * Mr:
+            return h, rho, drho, phi, it, CONVERGED
+        if phi < 0.0:
+            lo = h
+            if h >= h_top:
+                return h, rho, drho, phi, it, _BEYOND
+        else:
+            hi = h
+            hi_known = True
+        hn = -1.0
+        if dcontent > 0.0:
+            # Newton on u = h^D: du = D h^(D-1) dh
+            u = h ** ndim - phi * ndim * h ** (ndim - 1) / dcontent
+            if u > 0.0:
+                hn = u ** (1.0 / ndim)
+        if not (lo < hn < hi):
+            hn = hi if not hi_known else 0.5 * (lo + hi)
+        if abs(hn - h) <= 4e-16 * h:
+            return h, rho, drho, phi, it, CONVERGED  # bracket collapsed to round-off
+        h = hn
+    return h, rho, drho, phi, max_iter, MAX_ITER
+
+
+@njit(cache=True)
+def _local_h(tree, mass, leaf, Mr, cvol, fallback):
+    """Rough h for a leaf from the density of the _LOCAL particles around it along the Morton
+    curve (their bounding box overestimates their volume, so this h errs on the large side)."""
+    pos, perm = tree.pos, tree.perm
+    n, ndim = pos.shape
+    c = (tree.start[leaf] + tree.end[leaf]) // 2
+    s0 = max(0, min(c - _LOCAL // 2, n - _LOCAL))
+    s1 = min(n, s0 + _LOCAL)
+    vol = 1.0
+    msum = 0.0
+    for a in range(ndim):
+        lo, hi = np.inf, -np.inf
+        for t in range(s0, s1):
+            v = pos[perm[t], a]
+            lo = min(lo, v)
+            hi = max(hi, v)
+        vol *= hi - lo
+    for t in range(s0, s1):
+        msum += mass[perm[t]]
+    if not vol > 0.0:
+        return fallback
+    return 0.5 * (Mr * vol / (cvol * msum)) ** (1.0 / ndim)
+
+
+@njit(cache=True)
+def _solve_alone(tree, mass, r, h0, R, Mr, rho_floor, R_cap, tol, max_iter, evals, stack,
+                 rows, d2, d, m):
+    """Particle r on its own: gather within R, solve, and grow R while the root lies beyond.
+
+    Returns (h, rho, drho_dh, phi, status, gathers, duplicate, buffers...)."""
+    ndim = tree.pos.shape[1]
+    cvol = 4.0 * math.pi / 3.0 if ndim == 3 else math.pi
+    xq = tree.pos[r]
+    gathers = 0
+    hg = h0
+    while True:
+        cnt = _tree.collect(tree, xq, R, d2, d2, False, stack, rows, d2)
+        if cnt > rows.size:
+            rows, d2, d, m = (np.empty(2 * cnt, dtype=np.int64), np.empty(2 * cnt),
+                              np.empty(2 * cnt), np.empty(2 * cnt))
+            cnt = _tree.collect(tree, xq, R, d2, d2, False, stack, rows, d2)
+        gathers += 1
+        dup = False
+        for k in range(cnt):
+            d[k] = np.sqrt(d2[k])
+            m[k] = mass[rows[k]]
+            if d2[k] == 0.0 and rows[k] != r:
+                dup = True
+        hs, rs, ds, ph, it, st = solve_one(d, m, cnt, hg, R / SUPPORT, ndim, cvol, Mr,
+                                           rho_floor, tol, max(1, max_iter - evals))
+        evals += it
+        if st == _BEYOND:
+            if R >= R_cap:
+                st = CAPPED
+            elif evals >= max_iter:
+                st = MAX_ITER
+            else:
+                # the support must hold Mr; a uniform medium would need this factor
+                grow = (Mr / max(ph + Mr, 1e-300 * Mr)) ** (1.0 / ndim) * 1.05
+                R = min(R * max(grow, 1.25), R_cap)
+                hg = hs
+                continue
+        return hs, rs, ds, ph, st, evals, gathers, dup, rows, d2, d, m
+
+
+@njit(nogil=True, cache=True)
+def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, tol, max_iter,
+           h, rho, drho, resid, evals, gathers, status, dup):
+    """Solve eq. 2.6 for every particle (storage-row order).
+
+    The particles of a leaf share one candidate list gathered within R = 2 h margin of the
+    leaf, h being the largest member's h_guess (e.g. the previous step's) or, without
+    guesses, the previous leaf's last solution (neighbours along the Morton curve have
+    similar h) unless that differs much from a local estimate (_local_h). A member whose root
+    lies beyond R/2 is finished on its own with a growing radius, capped at R_cap.
+    Work items b0..b1 are blocks of LEAF_BLOCK leaves; outputs are written per row.
+    """
+    pos, perm, start, end, leaves = tree.pos, tree.perm, tree.start, tree.end, tree.leaves
+    n, ndim = pos.shape
+    nl = leaves.size
+    cvol = 4.0 * math.pi / 3.0 if ndim == 3 else math.pi
+    have_guess = h_guess.size == n
+    stack = np.empty(_tree._STACK, dtype=np.int64)
+    crow, cpos, d2 = buffers(256, ndim)
+    cm = np.empty(256)
+    d = np.empty(256)
+    m = np.empty(256)
+    rows1, d21, d1, m1 = (np.empty(256, dtype=np.int64), np.empty(256), np.empty(256),
+                          np.empty(256))
+    for b in range(b0, b1):
+        h_prev = -1.0
+        for li in range(b * LEAF_BLOCK, min(nl, (b + 1) * LEAF_BLOCK)):
+            leaf = leaves[li]
+            if have_guess:
+                hl = leaf_max(tree, leaf, h_guess)
+            else:
+                # the previous leaf's h, unless the Morton curve has jumped to a region of
+                # other density (then the estimate from the particles around the leaf)
+                hl = _local_h(tree, mass, leaf, Mr, cvol, h_start)
+                if 0.25 * hl < h_prev < 2.0 * hl:
+                    hl = h_prev
+            R = min(SUPPORT * hl * margin, R_cap)
+            cnt, crow, cpos, d2 = group(tree, leaf, R, d2, d2, False, stack, crow, cpos, d2)
+            if cm.size < crow.size:
+                cm, d, m = np.empty(crow.size), np.empty(crow.size), np.empty(crow.size)
+            for k in range(cnt):
+                cm[k] = mass[crow[k]]
+            wr = _tree.group_needs_wrap(tree, leaf, R)
+            for t in range(start[leaf], end[leaf]):
+                r = perm[t]
+                _tree.member_distance2(tree, pos[r], cpos, cnt, wr, d2)
+                nc = 0
+                for k in range(cnt):
+                    if d2[k] < R * R:
+                        d[nc] = np.sqrt(d2[k])
+                        m[nc] = cm[k]
+                        nc += 1
+                        if d2[k] == 0.0 and crow[k] != r:
+                            dup[r] = True
+                hg = h_guess[r] if have_guess else (h_prev if h_prev > 0.0 else h_start)
+                hs, rs, ds, ph, it, st = solve_one(d, m, nc, hg, R / SUPPORT, ndim, cvol, Mr,
+                                                   rho_floor, tol, max_iter)
+                evals[r] = it
+                gathers[r] = 1
+                if st == _BEYOND:
+                    if R >= R_cap:
+                        st = CAPPED
+                    else:
+                        grow = (Mr / max(ph + Mr, 1e-300 * Mr)) ** (1.0 / ndim) * 1.05
+                        R1 = min(R * max(grow, 1.25), R_cap)
+                        (hs, rs, ds, ph, st, evals[r], g, dp,
+                         rows1, d21, d1, m1) = _solve_alone(tree, mass, r, hs, R1, Mr,
+                                                            rho_floor, R_cap, tol, max_iter,
+                                                            it, stack, rows1, d21, d1, m1)
+                        gathers[r] += g
+                        dup[r] = dup[r] or dp
+                h[r], rho[r], drho[r], resid[r], status[r] = hs, rs, ds, ph / Mr, st
+                h_prev = hs
+
+
+def solve(tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, tol, max_iter,
+          n_threads=None):
+    """Solve eq. 2.6 for every particle (storage-row order), see _solve.
+
+    Returns h, rho, drho_dh, phi/Mr, evaluations, gathers, status, duplicate flag.
+    """
+    n = tree.pos.shape[0]
+    out = (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64),
+           np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int8), np.zeros(n, dtype=np.bool_))
+    n_blocks = (tree.leaves.size + LEAF_BLOCK - 1) // LEAF_BLOCK
+    parallel.run(_solve, n_blocks, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin,
+                 tol, max_iter, *out, n_threads=n_threads)
+    return out
+
+
+@njit(cache=True)
+def coincident(tree, rows):
+    """(row, row') pairs at zero distance, for the given rows (to name duplicates)."""
+    out = []
+    stack = np.empty(_tree._STACK, dtype=np.int64)
+    hit = np.empty(64, dtype=np.int64)
+    d2 = np.empty(64)
+    for r in rows:
+        cnt = _tree.collect(tree, tree.pos[r], 1e-150, d2, d2, False, stack, hit, d2)
+        if cnt > hit.size:
+            hit = np.empty(2 * cnt, dtype=np.int64)
+            d2 = np.empty(2 * cnt)
+            cnt = _tree.collect(tree, tree.pos[r], 1e-150, d2, d2, False, stack, hit, d2)
+        for k in range(cnt):
+            if hit[k] != r and d2[k] == 0.0:
+                out.append((r, hit[k]))
+    return out

@@ -1,0 +1,80 @@
+"""Neighbour search (sph.neighbours, sph.tree) against brute-force O(N^2) minimum-image search."""
+import numpy as np
+import pytest
+
+import sph
+
+
+def _brute(x, box):
+    d = x[:, None, :] - x[None, :, :]
+    if box is not None:
+        d -= box * np.round(d / box)
+    return d, np.sqrt((d ** 2).sum(-1))
+
+
+@pytest.mark.parametrize("ndim, box", [(3, 1.0), (3, None), (2, 1.0), (3, [1.0, 0.7, 1.3])])
+def test_pairs_equal_brute_force(ndim, box):
+    # every unordered pair with r < 2 max(h_i, h_j), variable h, seam crossings included
+    rng = np.random.default_rng(ndim)
+    L = None if box is None else np.broadcast_to(np.asarray(box, float), (ndim,))
+    x = rng.random((400, ndim)) * (1.0 if L is None else L)
+    h = rng.uniform(0.02, 0.12, 400)
+    p = sph.pairs(x, h, box=box)
+    d, r = _brute(x, L)
+    hm = 2 * np.maximum(h[:, None], h[None, :])
+    I, J = np.nonzero((r < hm) & np.triu(np.ones_like(r, dtype=bool), 1))
+    assert (p.i < p.j).all()
+    got = np.lexsort((p.j, p.i))
+    np.testing.assert_array_equal(p.i[got], I)
+    np.testing.assert_array_equal(p.j[got], J)
+    # separations x_i - x_j by the minimum image: equal to round-off of the coordinates
+    np.testing.assert_allclose(p.dx[got], d[I, J], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(p.r[got], r[I, J], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("box", [1.0, None])
+def test_gather_lists_equal_brute_force(box):
+    rng = np.random.default_rng(12)
+    x = rng.random((500, 3))
+    h = rng.uniform(0.03, 0.1, 500)
+    nb = sph.neighbours(x, h, box=box)
+    d, r = _brute(x, None if box is None else np.ones(3))
+    mask = (r < 2 * h[:, None]) & ~np.eye(500, dtype=bool)
+    np.testing.assert_array_equal(nb.counts, mask.sum(1))
+    I, J = np.nonzero(mask)
+    owner = nb.owners()
+    got = np.lexsort((nb.indices, owner))
+    np.testing.assert_array_equal(owner[got], I)
+    np.testing.assert_array_equal(nb.indices[got], J)
+    np.testing.assert_allclose(nb.dx[got], d[I, J], rtol=0, atol=1e-15)
+
+
+def test_estimate_neighbours_are_the_support_lists():
+    rng = np.random.default_rng(13)
+    x = rng.random((600, 3))
+    est = sph.estimate(x, 1.0, box=1.0, pairs=True)
+    ref = sph.neighbours(x, est.h, box=1.0)
+    np.testing.assert_array_equal(est.neighbours.offsets, ref.offsets)
+    a = np.lexsort((est.neighbours.indices, est.neighbours.owners()))
+    b = np.lexsort((ref.indices, ref.owners()))
+    np.testing.assert_array_equal(est.neighbours.indices[a], ref.indices[b])
+    p = sph.pairs(x, est.h, box=1.0)
+    np.testing.assert_array_equal(np.sort(est.pairs.i * 600 + est.pairs.j), np.sort(p.i * 600 + p.j))
+    # a uniform set holds about N_nb = 50 particles in each support (the convention of eq. 2.6
+    # with H = 2h); Poisson sets fewer, because their density estimate is biased high
+    assert 35 < est.neighbours.counts.mean() + 1 < 55
+
+
+def test_separations_minimum_image():
+    x = np.array([[0.05, 0.5, 0.5], [0.95, 0.5, 0.5], [0.5, 0.5, 0.5], [0.5, 0.02, 0.97]])
+    dx, r = sph.separations(x, [0, 0, 3], [1, 2, 2], box=1.0)
+    np.testing.assert_allclose(dx, [[0.1, 0, 0], [-0.45, 0, 0], [0, -0.48, 0.47]], atol=1e-15)
+    np.testing.assert_allclose(r, np.sqrt((dx ** 2).sum(1)), rtol=1e-15)
+
+
+def test_support_beyond_half_box_is_refused():
+    x = np.random.default_rng(14).random((50, 3))
+    with pytest.raises(ValueError, match="exceed half the shortest box side"):
+        sph.pairs(x, 0.3, box=1.0)
+    with pytest.raises(ValueError, match="not finite and positive"):
+        sph.neighbours(x, np.r_[np.ones(49) * 0.1, -1.0])
