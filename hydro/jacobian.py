@@ -27,6 +27,20 @@ def _transpose_dot(ptr, col, vec, w, n_cols):
     return out
 
 
+@njit(cache=True)
+def _dot(ptr, col, vec, v):
+    n = ptr.size - 1
+    out = np.zeros(n)
+    for j in range(n):
+        s = 0.0
+        for k in range(ptr[j], ptr[j + 1]):
+            i = col[k]
+            for d in range(vec.shape[1]):
+                s += vec[k, d] * v[i, d]
+        out[j] = s
+    return out
+
+
 @dataclass
 class Jacobian:
     ptr: np.ndarray    # (N+1,) int64 row pointers
@@ -40,6 +54,10 @@ class Jacobian:
     def transpose_dot(self, w) -> np.ndarray:
         """F_i = sum_j w_j d rho_j / d x_i, shape (N, D)."""
         return _transpose_dot(self.ptr, self.col, self.vec, np.ascontiguousarray(w, float), self.n)
+
+    def dot(self, v) -> np.ndarray:
+        """d rho_j / dt = sum_i (d rho_j / d x_i) . v_i for velocities v (N, D)."""
+        return _dot(self.ptr, self.col, self.vec, np.ascontiguousarray(v, dtype=np.float64))
 
     def rows(self) -> np.ndarray:
         return np.repeat(np.arange(self.n), np.diff(self.ptr))

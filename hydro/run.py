@@ -114,7 +114,12 @@ class Runner:
         sim.step_count = int(snap.state["Step"])
         sim.rng.bit_generator.state = snap.state["RNG"]
         h = snap.gas("SmoothingLength")
-        sim.dens = DensityResult(rho=snap.gas("Density"), jacobian=None, pairs=None, h=h)
+        if sim.flip_correction:
+            # the next step needs the Jacobian at these positions: recompute it (deterministic,
+            # so identical to the one the uninterrupted run had)
+            sim.dens = sim.estimator.compute(p.pos, p.mass, sim.box)
+        else:
+            sim.dens = DensityResult(rho=snap.gas("Density"), jacobian=None, pairs=None, h=h)
         sim.forces = Forces(acc=snap.gas("Acceleration"), dAdt=snap.gas("EntropyRate"),
                             vsig=snap.gas("SignalVelocity"), pressure=None, sound=None)
         sim.acc = sim.forces.acc

@@ -47,6 +47,9 @@ class Estimator(ABC):
     """A density estimator for the hydro core (see module docstring)."""
 
     name: str = "?"
+    #: True if rho(x) is a smooth function of the positions (SPH); False if it jumps where
+    #: the neighbour structure changes (DTFE: tessellation flips), see hydro.simulation
+    smooth: bool = True
 
     @abstractmethod
     def compute(self, pos, mass, box) -> DensityResult:

@@ -29,6 +29,8 @@ The resolution length is h_i = W_i^(1/D).
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from numba import njit, prange
 
@@ -195,6 +197,7 @@ class DTFEEstimator(Estimator):
     """DTFE densities for the hydro core; periodic boxes only (see ValueError below)."""
 
     name = "dtfe"
+    smooth = False
 
     def __init__(self, backend: str = "qhull"):
         if backend not in dtfe.BACKENDS:
@@ -207,13 +210,17 @@ class DTFEEstimator(Estimator):
             raise ValueError("the DTFE estimator needs a periodic box: particles on the convex "
                              "hull of an open set have unbounded Voronoi cells and no DTFE "
                              "density; use estimator='sph' for open domains")
+        t0 = time.perf_counter()
         tess = dtfe.Tessellation(pos, box=box, backend=self.backend)
+        t1 = time.perf_counter()
         self.last_tessellation = tess
         rho = tess.density(mass)
         jac = dtfe_jacobian(tess, rho, mass)
         I, J, DX, B = _edge_pairs(jac.ptr, jac.col, jac.vec, mass, pos, np.asarray(box, float), True)
         h = tess.contiguous_volumes ** (1.0 / tess.ndim)
         info = dict(tess.stats)
+        info["time_neighbours"] = t1 - t0            # the tessellation (with periodic ghosts)
+        info["time_jacobian"] = time.perf_counter() - t1
         return DensityResult(rho=rho, jacobian=jac, pairs=PairSet(I, J, DX, B), h=h, info=info)
 
     def describe(self) -> dict:

@@ -16,6 +16,8 @@ The resolution length for the Courant condition is h_i (kernel support 2 h_i).
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from numba import njit
 
@@ -87,8 +89,10 @@ class SPHEstimator(Estimator):
 
     def compute(self, pos, mass, box) -> DensityResult:
         guess = self._h_prev if (self._h_prev is not None and len(self._h_prev) == len(pos)) else None
+        t0 = time.perf_counter()
         est = sph.estimate(pos, mass, n_neighbours=self.n_neighbours, box=box,
                            rho_floor=self.rho_floor, h_guess=guess, neighbours=True, pairs=True)
+        t1 = time.perf_counter()
         self._h_prev = est.h
         nb = est.neighbours
         ndim = pos.shape[1]
@@ -96,7 +100,9 @@ class SPHEstimator(Estimator):
         pr = est.pairs
         B = _pair_vectors(pr.i, pr.j, pr.dx, pr.r, est.h, mass, ndim)
         info = {"max_residual": est.max_residual, "unconverged": est.n_unconverged,
-                "mean_neighbours": float(nb.counts.mean())}
+                "mean_neighbours": float(nb.counts.mean()),
+                "time_neighbours": t1 - t0,              # tree, neighbour search, h solve
+                "time_jacobian": time.perf_counter() - t1}
         return DensityResult(rho=est.rho, jacobian=Jacobian(ptr, col, vec),
                              pairs=PairSet(pr.i, pr.j, pr.dx, B), h=est.h, info=info)
 
