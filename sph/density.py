@@ -230,6 +230,9 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
         validate.raise_duplicates(np.unique(same, axis=0))
 
     f = 1.0 / (1.0 + h / (ndim * (rho + rho_floor)) * drho)
+    # a capped h no longer follows the constraint: it is a constant, so the grad-h factor is 1
+    # (without this, forces at the cap are not the gradient of the thermal energy)
+    f[status == smoothing.CAPPED] = 1.0
     res = Estimate(rho=_to_input(t, rho), h=_to_input(t, h), f=_to_input(t, f),
                    drho_dh=_to_input(t, drho), residual=_to_input(t, resid),
                    iterations=_to_input(t, evals), gathers=_to_input(t, gathers),

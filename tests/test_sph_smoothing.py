@@ -64,6 +64,8 @@ def test_periodic_box_too_small_is_capped_at_minimum_image():
     est = sph.estimate(x, 1.0, n_neighbours=N_NB, box=1.0)
     assert est.n_unconverged == 30
     np.testing.assert_allclose(est.h, 0.25, rtol=1e-12)
+    # a capped h is a constant, not a function of positions: the grad-h factor is exactly 1
+    np.testing.assert_array_equal(est.f, 1.0)
 
 
 def test_open_plummer_sphere_converges():
