@@ -3,7 +3,7 @@
     hydro run SCENE [--set section.key=value ...] [--out DIR] [--resume]
     hydro scenes
     hydro equilibrium --model D --g0 1.7 [--json]
-    hydro export-mesh SNAPSHOT OUT.vtu
+    hydro export-mesh SNAPSHOT OUT.vtu | SNAPSHOT... OUT.xdmf
 
 ``hydro <command> --help`` explains each command and its units.
 """
@@ -13,23 +13,48 @@ import argparse
 import sys
 
 
-def _export_mesh(args) -> int:
-    from dtfe import Tessellation, write_vtu
+def snapshot_mesh(path, backend="qhull"):
+    """(time, Tessellation, point data) of a snapshot's gas particles, for mesh export.
+
+    Point data: the DTFE density of this tessellation (eq. 7.4), velocity, mass and the
+    snapshot's Density, InternalEnergy, Temperature and SmoothingLength where present.
+    """
+    from dtfe import Tessellation
     from .snapshot import Snapshot
-    snap = Snapshot(args.snapshot)
+    snap = Snapshot(path)
     p = snap.particles()
     gas = p.gas
-    tess = Tessellation(p.pos[gas], box=snap.box, backend=args.backend)
-    rho = tess.density(p.mass[gas])
-    point = {"density_dtfe": rho, "velocity": p.vel[gas], "mass": p.mass[gas]}
+    tess = Tessellation(p.pos[gas], box=snap.box, backend=backend)
+    point = {"density_dtfe": tess.density(p.mass[gas]), "velocity": p.vel[gas],
+             "mass": p.mass[gas]}
     for name in ("Density", "InternalEnergy", "Temperature", "SmoothingLength"):
         try:
             point[name] = snap.gas(name)
         except KeyError:
             pass
-    out = write_vtu(args.out, tess, point_data=point)
-    kept = int(len(tess.simplices))
-    print(f"wrote {out}: {tess.n} particles, {kept} simplices"
+    return snap.time, tess, point
+
+
+def _export_mesh(args) -> int:
+    from dtfe import XdmfSeriesWriter, write_vtu
+    out = args.out
+    if out.endswith(".xdmf"):
+        with XdmfSeriesWriter(out) as w:
+            for path in args.snapshot:
+                t, tess, point = snapshot_mesh(path, args.backend)
+                w.add(t, tess, point_data=point)
+                print(f"{path}: t = {t:.6g}, {tess.n} particles, {len(tess.simplices)} simplices")
+        print(f"wrote {out} (+ {out[:-5]}.h5): {len(args.snapshot)} steps")
+        return 0
+    if not out.endswith(".vtu"):
+        raise SystemExit(f"export-mesh: OUT must end in .vtu (one snapshot) or .xdmf (a series); "
+                         f"got {out!r}")
+    if len(args.snapshot) != 1:
+        raise SystemExit(f"export-mesh: {len(args.snapshot)} snapshots given for one .vtu; "
+                         "name an OUT.xdmf to write them as a time series")
+    t, tess, point = snapshot_mesh(args.snapshot[0], args.backend)
+    out = write_vtu(out, tess, point_data=point)
+    print(f"wrote {out}: {tess.n} particles, {len(tess.simplices)} simplices"
           f"{' (periodic, ghosts ' + str(tess.stats.get('ghosts')) + ')' if tess.box is not None else ''}")
     return 0
 
@@ -44,10 +69,12 @@ def build_parser() -> argparse.ArgumentParser:
     pm = sub.add_parser("export-mesh", help="write a snapshot's Delaunay tessellation for ParaView",
                         description="Tessellate the gas particles of an HDF5 snapshot (periodic if "
                         "its header has a BoxSize) and write a .vtu with point data (DTFE density, "
-                        "velocity, mass and the snapshot's gas fields) and cell data (volume). "
-                        "Units are the snapshot's code units (see its /Units group).")
-    pm.add_argument("snapshot", help="HDF5 snapshot (GADGET/SWIFT layout)")
-    pm.add_argument("out", help="output .vtu file")
+                        "velocity, mass and the snapshot's gas fields) and cell data (volume); "
+                        "several snapshots and an OUT ending in .xdmf give a time series "
+                        "(XDMF3 + HDF5, ParaView opens it as one dataset). Units are the "
+                        "snapshot's code units (see its /Units group).")
+    pm.add_argument("snapshot", nargs="+", help="HDF5 snapshot(s) (GADGET/SWIFT layout)")
+    pm.add_argument("out", help="output .vtu (one snapshot) or .xdmf (a series)")
     pm.add_argument("--backend", default="qhull", choices=["qhull", "cgal"],
                     help="tessellation backend (default qhull)")
     from .run import add_run_parsers

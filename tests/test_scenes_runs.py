@@ -181,3 +181,20 @@ def test_cli_scenes_help_and_export_mesh(tmp_path):
     P = mesh.points[mesh.cells_dict["tetra"]]
     V = np.abs(np.linalg.det(P[:, 1:] - P[:, :1])).sum() / 6
     assert V == pytest.approx(0.6**3, rel=1e-10)
+    # the run as a time series
+    snaps = runner.snapshot_paths()
+    xdmf = tmp_path / "run.xdmf"
+    subprocess.run([sys.executable, "-m", "hydro.cli", "export-mesh", *map(str, snaps),
+                    str(xdmf)], check=True, capture_output=True)
+    from dtfe.mesh import read_xdmf_series
+    from hydro.snapshot import Snapshot
+    series = read_xdmf_series(xdmf)
+    assert len(series) == len(snaps) >= 2
+    for (t, points, cells, pd, cd), path in zip(series, snaps):
+        snap = Snapshot(path)
+        assert t == pytest.approx(snap.time, rel=1e-12)
+        # points are the particles plus the ghost images that close the periodic cells;
+        # each carries its particle's data through the "particle" index
+        np.testing.assert_array_equal(pd["Temperature"], snap.gas("Temperature")[pd["particle"]])
+        assert np.array_equal(np.unique(pd["particle"]), np.arange(len(snap.gas("Temperature"))))
+        assert pd["velocity"].shape == (len(points), 3)
