@@ -150,6 +150,23 @@ class Tessellation:
         max_steps = 64 + 8 * int(len(self.simplices) ** (1.0 / self.ndim))
         s, bary = locate(self.vertices, self.simplices, self.neighbors, X,
                          self._v2s[near], max_steps)
+        if self.box is not None:
+            # In a periodic box the kept simplices (those touching a particle) do not cover
+            # the box near its faces: a point there may lie only in a kept shifted copy of
+            # its simplex, and its walk leaves the kept set (1-3 % of the points on clustered
+            # sets). Walk again from the shifted positions first (cheap), so that only the
+            # rare remaining points need the brute-force scan below.
+            shifts = np.array(np.meshgrid(*[[-1, 0, 1]] * self.ndim)).reshape(self.ndim, -1).T
+            for k in shifts[np.abs(shifts).sum(axis=1) > 0]:
+                lost = np.flatnonzero(s < 0)
+                if lost.size == 0:
+                    break
+                Xk = X[lost] + k * self.box
+                _, nk = self._tree.query(Xk)
+                sk, bk = locate(self.vertices, self.simplices, self.neighbors, Xk,
+                                self._v2s[nk], max_steps)
+                hit = sk >= 0
+                s[lost[hit]], bary[lost[hit]] = sk[hit], bk[hit]
         # Undecided walks, and in a periodic box walks that left the kept simplices (their
         # union is not convex), are settled by testing every simplex; a point of the box that
         # lies in a simplex kept only as a shifted copy is found at its shifted position.

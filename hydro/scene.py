@@ -213,8 +213,9 @@ def to_toml(resolved: dict) -> str:
 
 
 # ------------------------------------------------------------------ building a simulation
-def _composition_model(q):
-    """The ThermalModel whose composition converts n_H and T (cooling effect's, or solar D)."""
+def thermal_model(q):
+    """The scene's ThermalModel (its cooling effect's; solar model D without one): the one
+    thermal model the dynamics, n_H-T conversions and analyses all use."""
     from .ism import ThermalModel
     c = q["effects"].get("cooling")
     if c and c.get("model", "D") != "none":
@@ -229,7 +230,7 @@ def _density(q, system):
         if system.name == "none":
             raise ValueError("[ic] density is a number density (cm^-3) but [units] system is "
                              "'none': give a dimensionless density or use system = 'code'")
-        rho_cgs = float(_composition_model(q).mass_density(d[1]))
+        rho_cgs = float(thermal_model(q).mass_density(d[1]))
         return system.from_cgs(rho_cgs, "density"), d[1]
     return d, None
 
@@ -261,7 +262,7 @@ def build(resolved: dict):
             c = q["effects"].get("cooling")
             if c and c.get("model", "D") != "none":
                 # mu follows the cooling model's ionization balance at (n_H, T)
-                model = _composition_model(q)
+                model = thermal_model(q)
                 nh = n_H if n_H is not None else float(
                     model.hydrogen_density(system.to_cgs(rho, "density")))
                 u_cgs = float(model.specific_energy(nh, icq["temperature"]))
