@@ -47,8 +47,13 @@ pressure, velocities in those units' sound-speed scale (sqrt(P/rho)).
     (gamma 5/3): two shocks move out from x = 1/2 at speed v0 (gamma - 1)/2 = v0/3, the gas
     behind them is at rest with rho = rho0 (gamma + 1)/(gamma - 1) = 4 rho0,
     P = rho0 v0^2 (gamma + 1)/2 = (4/3) rho0 v0^2 and u = v0^2 / 2 (all kinetic energy is
-    thermalised). At the periodic seam x = 0 the flows separate and leave a cold vacuum, which
-    does not reach the shocks before t = 0.375. Measured: post-shock density (median over
+    thermalised). At the periodic seam x = 0 the flows would separate and open a vacuum gap;
+    instead v_x ramps linearly, v_x = v0 s / 0.15 for |s| < 0.15 (s the signed distance to the
+    seam), a homologous expansion without a gap. Cold gas carries no signal, so the shocks are
+    unaffected. Tube width: in the default 0.0625-wide tube (~6 particles across) the DTFE run
+    stops between t = 0.05 and 0.1 with dtfe.periodic's "does not tile the box ... images
+    beyond the neighbouring boxes would be needed" (recorded as the run's error);
+    --noh-width 0.125 gives a tube twice as wide at the same N (coarser along x). Measured: post-shock density (median over
     0.3 x_s < |x - 1/2| < 0.8 x_s, x_s = v0 t / 3, and in the wall-heating zone
     |x - 1/2| < 0.15 x_s), post-shock u, shock positions (half-way crossing rho = 2.5 of the
     binned profile) and the fitted shock speed, total-energy error, NaN/inf checks.
@@ -74,7 +79,7 @@ Outputs in experiments/output/hard_cases/: hard_cases.json (one entry per case; 
 
     HYDRO_CACHE_DIR=/tmp/dev/cache python experiments/hard_cases.py [--quick]
         [--cases blob glass noh flips e0] [--estimators sph dtfe] [--flip-sedov]
-        [--blob-courants 0.3 0.15]
+        [--blob-courants 0.3 0.15] [--noh-width 0.125]
 """
 from __future__ import annotations
 
@@ -112,11 +117,12 @@ def set_equal_pressure(sim, P=1.0):
 
 
 def run_safely(fn):
-    """Run fn(); a SimulationError (NaN, collapsing step) becomes the recorded outcome."""
+    """Run fn(); a SimulationError (NaN, collapsing step) or an estimator's ValueError becomes
+    the recorded outcome instead of ending the experiment."""
     try:
         return fn(), None
-    except SimulationError as e:
-        return None, str(e)
+    except (SimulationError, ValueError) as e:     # ValueError: e.g. dtfe.periodic refusing a set
+        return None, f"{type(e).__name__}: {e}"
 
 
 # ---------------------------------------------------------------------------------- (a) blob
@@ -353,6 +359,12 @@ def case_noh(cfg, estimators, out):
         n = len(x)
         vel = np.zeros_like(x)
         vel[:, 0] = -v0 * np.sign(x[:, 0] - 0.5)
+        # across the seam a linear ramp (homologous expansion) instead of a jump: no vacuum gap
+        # opens there (a DTFE tessellation of a thin tube cannot span a gap wider than the
+        # tube); cold gas carries no signal, so the shocks at x = 1/2 are not affected
+        s_seam = np.where(x[:, 0] < 0.5, x[:, 0], x[:, 0] - 1.0)
+        ramp = np.abs(s_seam) < cfg["noh_ramp"]
+        vel[ramp, 0] = v0 * s_seam[ramp] / cfg["noh_ramp"]
         m = np.prod(box) / n
         p = Particles(x, vel, m, P0)             # A = P0 / rho0^gamma = P0
         sim = Simulation(p, est, box=box)
@@ -532,7 +544,8 @@ def case_e0(cfg, estimators, out):
 # ---------------------------------------------------------------------------------- driver
 FULL = {"blob_n_bg": 4096, "blob_n_blob": 8000, "blob_t": 0.1, "blob_courants": [0.3],
         "glass_n": {"sph": 4096, "dtfe": 1000}, "glass_steps": 1000,
-        "noh_n": 4096, "noh_width": 0.0625, "noh_times": [0.05, 0.1, 0.15, 0.2], "noh_bins": 100,
+        "noh_n": 4096, "noh_width": 0.0625, "noh_times": [0.05, 0.1, 0.15], "noh_bins": 100,
+        "noh_ramp": 0.15,
         "flip_n": 1000, "flip_t": 0.1, "flip_courants": [0.4, 0.2, 0.1, 0.05],
         "flip_sedov": False, "flip_sedov_n": 4096, "flip_sedov_t": 0.01,
         "e0_clumpy_n": [2000, 8000], "e0_poisson_n": 4096, "e0_glass_n": 4096}
@@ -552,11 +565,15 @@ def main():
     ap.add_argument("--flip-sedov", action="store_true", help="case flips: also the DTFE Sedov blast")
     ap.add_argument("--blob-courants", nargs="+", type=float, default=[0.3],
                     help="case blob: Courant factors (runs other than 0.3 are keyed e.g. dtfe_C0.15)")
+    ap.add_argument("--noh-width", type=float, default=None, help="case noh: tube width "
+                    "(default 0.0625; length 1 must be a multiple of it)")
     ap.add_argument("--out", default="experiments/output/hard_cases")
     a = ap.parse_args()
     cfg = dict(QUICK if a.quick else FULL)
     cfg["flip_sedov"] = a.flip_sedov
     cfg["blob_courants"] = a.blob_courants
+    if a.noh_width:
+        cfg["noh_width"] = a.noh_width
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / ("hard_cases_quick.json" if a.quick else "hard_cases.json")
