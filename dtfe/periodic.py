@@ -27,8 +27,9 @@ for every kept simplex:
 4. Closure. The kept simplices must tile the torus: sum over simplices of V_s times the number
    of original vertices equals (D+1) times the box volume to round-off. If the local repair
    fails that test (or a sphere is too large for a minimum-image query, R >= L/2), the whole set
-   is re-tessellated with every image found so far, and the check repeats; that path is the
-   plain, always-correct reference and terminates because each round only adds images.
+   is re-tessellated with every image found so far, and the check repeats. If a full
+   rebuild passes the check and still does not close, every image within a uniform margin
+   (1/8 of the box, doubled while needed, up to 1/2) is added: the plain reference.
 
 The result is independent of where the seam lies: shifting all particles by a constant and
 wrapping gives the same simplices (in terms of originals and image shifts).
@@ -213,6 +214,7 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -
     imgs = _ImageSet(x, box, shifts)
     imgs.add(g_orig, g_code)
     stats = {"initial_ghosts": int(imgs.orig.size - n), "rebuilds": 0, "repair_rounds": 0}
+    wide = 0.0   # uniform fallback margin (see the closure failure below)
 
     while True:
         pts = imgs.positions()
@@ -238,12 +240,27 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -
         # round-off at a near-degenerate configuration; only missing images count
         asks = inside & ~imgs.present(j1, code)
         if not asks.any():
-            return _finish(pts, imgs, S, nbr, touches, (vol, cen, r2, flat), n, box, stats)
+            try:
+                return _finish(pts, imgs, S, nbr, touches, (vol, cen, r2, flat), n, box, stats)
+            except _NotClosed:
+                # the check passed but the cells do not tile the torus (seen once, next to a
+                # void at a box corner in a 1e4-contrast ISM box): fall back to the plain
+                # reference, every image within a uniform margin, widened until it closes
+                wide = max(2.0 * wide, 0.125 * box.min())
+                if wide > 0.5 * box.min():
+                    raise
+                stats["widened_margin"] = wide / box.min()
+                imgs.add(*_initial_images(x, box, [np.full((nprobe,) * (D - 1), wide)] * D,
+                                          nprobe)[:2])
+                continue
         dirty = cand[asks]
         stats["dirty"] = stats.get("dirty", 0) + int(dirty.size)
         t0 = time.perf_counter()
-        repaired = _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty,
-                           j1[asks], code[asks], backend, max_rounds, stats)
+        try:
+            repaired = _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty,
+                               j1[asks], code[asks], backend, max_rounds, stats)
+        except _NotClosed:
+            repaired = None
         stats["time_repair"] = stats.get("time_repair", 0.0) + time.perf_counter() - t0
         if repaired is not None:
             return repaired
@@ -291,12 +308,16 @@ def _finish(pts, imgs, S, nbr, keep, geom, n, box, stats):
     return _result(pts, imgs, S[idx], nb2, vol[idx], new[labels[idx]], n, box, stats)
 
 
+class _NotClosed(ValueError):
+    """The kept simplices do not tile the torus."""
+
+
 def _result(pts, imgs, S, nbr, vol, labels, n, box, stats):
     err = _closure_error(vol, S, n, box, labels)
     stats["closure_error"] = float(err)
     stats["ghosts"] = int(imgs.orig.size - n)
     if err > 1e-8:
-        raise ValueError(f"the periodic tessellation of {n} particles does not tile the box "
+        raise _NotClosed(f"the periodic tessellation of {n} particles does not tile the box "
                          f"(relative volume error {err:.2e}): too few particles for a periodic "
                          "tessellation in this box (images beyond the neighbouring boxes would "
                          "be needed); use more particles. If the set is large, please report it.")

@@ -63,6 +63,26 @@ def test_periodic_volumes_match_all_images(kind):
     assert tess.stats["ghosts"] < 2 * n
 
 
+def test_unclosed_tessellation_falls_back_to_uniform_margin(monkeypatch):
+    """If a checked tessellation still fails the closure test (seen once in a 1e4-contrast ISM
+    box, next to a void at a corner), the plain reference with a uniform margin takes over
+    and gives the exact volumes."""
+    import dtfe.periodic as P
+    real, calls = P._result, []
+
+    def fails_twice(*args):
+        calls.append(1)
+        if len(calls) <= 2:
+            raise P._NotClosed("forced")
+        return real(*args)
+
+    monkeypatch.setattr(P, "_result", fails_twice)
+    x = sheet(1200, np.random.default_rng(3))
+    tess = dtfe.Tessellation(x, box=1.0)
+    assert len(calls) == 3 and tess.stats["widened_margin"] >= 0.125
+    assert np.abs(tess.contiguous_volumes / reference_volumes(x) - 1.0).max() < 1e-12
+
+
 def test_volume_identity_and_mass_integral():
     """sum_i m_i / rho_i = V_box and the interpolated field integrates to the total mass."""
     rng = np.random.default_rng(3)
