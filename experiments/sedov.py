@@ -27,14 +27,23 @@ from hydro import scene as S  # noqa: E402
 from hydro.analytic import sedov  # noqa: E402
 
 
-def radial_profile(sim, nbins=40, rmax=0.5):
-    r = np.sqrt(((sim.particles.pos - 0.5 * sim.box) ** 2).sum(axis=1))
+def radial_profile(sim, nbins=40, rmax=0.5, field=None):
+    """Spherically averaged density (or ``field``) in nbins shells about the box centre."""
+    d = sim.particles.pos - 0.5 * sim.box
+    r = np.sqrt((d ** 2).sum(axis=1))
     edges = np.linspace(0, rmax, nbins + 1)
     idx = np.digitize(r, edges) - 1
     ok = (idx >= 0) & (idx < nbins)
+    q = sim.dens.rho if field is None else field
     cnt = np.bincount(idx[ok], minlength=nbins)
-    mean = np.bincount(idx[ok], weights=sim.dens.rho[ok], minlength=nbins) / np.maximum(cnt, 1)
+    mean = np.bincount(idx[ok], weights=q[ok], minlength=nbins) / np.maximum(cnt, 1)
     return 0.5 * (edges[1:] + edges[:-1]), mean, r
+
+
+def radial_velocity(sim):
+    d = sim.particles.pos - 0.5 * sim.box
+    r = np.sqrt((d ** 2).sum(axis=1))
+    return (sim.particles.vel * d).sum(axis=1) / np.maximum(r, 1e-300)
 
 
 def shock_radius(rc, mean, rho0=1.0):
@@ -48,8 +57,8 @@ def shock_radius(rc, mean, rho0=1.0):
     return rc[k]
 
 
-def run(estimator, n, times):
-    r = S.load("sedov", [f"ic.n={n}", f"hydro.estimator='{estimator}'"])
+def run(estimator, n, times, seed=1):
+    r = S.load("sedov", [f"ic.n={n}", f"ic.seed={seed}", f"hydro.estimator='{estimator}'"])
     sim, q = S.build(r)
     E0 = sim.energy()["total"]
     rows, profiles = [], []
@@ -58,9 +67,14 @@ def run(estimator, n, times):
         sim.run(t)
         rc, mean, _ = radial_profile(sim)
         Rs = shock_radius(rc, mean)
+        # the same half-maximum criterion on the radial velocity (background 0): the velocity
+        # rises gently behind the shock (v ~ r), so kernel smoothing shifts it less than the
+        # steep density shell
+        Rv = shock_radius(rc, radial_profile(sim, field=radial_velocity(sim))[1], 0.0)
         R_exact = float(sedov.shock_radius(t, q["ic"]["energy"], q["ic"]["density"], sim.gamma))
         rows.append({"t": t, "R_shock": float(Rs), "R_exact": R_exact,
-                     "R_rel_error": float(Rs / R_exact - 1), "energy_error": float(sim.energy()["total"] / E0 - 1),
+                     "R_rel_error": float(Rs / R_exact - 1),
+                     "R_shock_velocity": float(Rv), "R_velocity_rel_error": float(Rv / R_exact - 1), "energy_error": float(sim.energy()["total"] / E0 - 1),
                      "peak_density": float(mean.max()), "steps": sim.step_count,
                      "wall_s": time.time() - t0})
         profiles.append((t, rc, mean))
@@ -73,6 +87,8 @@ def main():
     ap.add_argument("--n", type=int, default=64000)
     ap.add_argument("--estimators", nargs="+", default=["sph", "dtfe"])
     ap.add_argument("--times", nargs="+", type=float, default=[0.01, 0.02, 0.04])
+    ap.add_argument("--seed", type=int, default=1,
+                    help="glass seed (default 1: the cached glass of the two-phase box)")
     ap.add_argument("--out", default="experiments/output/sedov")
     a = ap.parse_args()
     out = Path(a.out)
@@ -81,7 +97,7 @@ def main():
     fig, axes = plt.subplots(1, len(a.estimators), figsize=(6 * len(a.estimators), 4.5), squeeze=False)
     for ax, est in zip(axes[0], a.estimators):
         print(f"sedov: {est}, N = {a.n}", flush=True)
-        rows, profiles, timing = run(est, a.n, a.times)
+        rows, profiles, timing = run(est, a.n, a.times, a.seed)
         results[est] = {"rows": rows, "timing": timing, "n": a.n}
         r = np.linspace(1e-3, 0.5, 500)
         for (t, rc, mean), c in zip(profiles, ("C0", "C1", "C2", "C3")):

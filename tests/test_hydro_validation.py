@@ -13,6 +13,7 @@ from hydro import scene as S
 from hydro.analytic import riemann, sedov
 from hydro.ic import glass, sod_tube
 from hydro.particles import Particles
+from hydro.forces import Viscosity
 from hydro.simulation import Simulation
 
 
@@ -92,14 +93,18 @@ def _blob(n_bg=512, contrast=1e4, side=0.25, mass_ratio=100.0, seed=0):
     return x, m, len(xb)
 
 
-@pytest.mark.parametrize("estimator", ["sph", "dtfe"])
-def test_dense_blob_in_pressure_equilibrium(estimator):
+@pytest.mark.parametrize("estimator,viscosity,bound", [("sph", Viscosity(), None),
+                                                       ("dtfe", None, 1e-12),
+                                                       ("dtfe", Viscosity(), 1e-6)])
+def test_dense_blob_in_pressure_equilibrium(estimator, viscosity, bound):
     """A 1e4-contrast cube in uniform pressure (the hydrostatic square test).
 
-    DTFE: the force vanishes identically at equal pressure (eq. 7.10), so the blob starts at
-    rest to round-off (1e-16 c); round-off motion later triggers tessellation flips whose
-    density jumps, through the flip correction, leave pressure differences of ~1e-9, measured
-    ~1e-9 c at t = 0.1. The bound 1e-6 c is far below any hydrodynamic response.
+    DTFE: the pressure force vanishes identically at equal pressure (eq. 7.10): without
+    viscosity the blob stays at rest to round-off (measured 4e-16 c; bound 1e-12). With the
+    viscosity, its explicit update between the light background and the heavy blob particles
+    is unstable and round-off grows ~3x per step (measured 5e-9 c at t = 0.1 at C_cfl = 0.3,
+    2e-10 at 0.15; a known limitation, see README): bound 1e-6 c, far below any hydrodynamic
+    response, so that a faster growth is caught.
     SPH: the surface-tension artefact at the contact (E0 error of the kernel sum) drives
     motions of order the sound speed (measured 1.4 c at t = 0.1); it must be visible
     (> 1e-3 c) and the run must stay finite and conservative. Energy: 1 % (measured 6e-5
@@ -108,7 +113,7 @@ def test_dense_blob_in_pressure_equilibrium(estimator):
     """
     x, m, n_bg = _blob()
     p = Particles(x, 0.0, m, 1.0)
-    sim = Simulation(p, estimator, box=1.0)
+    sim = Simulation(p, estimator, box=1.0, viscosity=viscosity)
     sim.compute()
     # pressure uniform as each estimator measures it: A = P / rho_est^gamma, P = 1
     p.entropy[:] = 1.0 / sim.dens.rho**sim.gamma
@@ -120,7 +125,7 @@ def test_dense_blob_in_pressure_equilibrium(estimator):
     assert np.isfinite(p.vel).all()
     assert abs(sim.energy()["total"] / e0 - 1.0) < 0.01
     if estimator == "dtfe":
-        assert vmax < 1e-6
+        assert vmax < bound
     else:
         assert vmax > 1e-3
 
