@@ -131,6 +131,10 @@ class Runner:
                 e.restore(st)
         self.snap_index = int(snap.state["SnapshotIndex"]) + 1
         self.next_snap = float(snap.state["NextSnapshot"])
+        # a cadence snapshot is written before the next time is advanced: skip past it
+        every = self.every if self.every else np.inf
+        while self.next_snap <= sim.t * (1 + 1e-12):
+            self.next_snap += every
         self._log(f"resumed from {snaps[-1].name} at t = {_fmt_time(sim.t, sim.units)}, "
                   f"step {sim.step_count}")
 

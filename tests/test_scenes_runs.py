@@ -120,6 +120,23 @@ def test_restart_is_bit_for_bit(tmp_path, estimator):
     assert np.array_equal(straight.fields["Temperature"], resumed.fields["Temperature"])
 
 
+def test_crashed_run_resumes_from_its_last_cadence_snapshot(tmp_path):
+    """A run killed after a regular snapshot continues from it to the same end state."""
+    ov = ["ic.n=400", "run.t_end='3 Myr'", "run.snapshot_every='1 Myr'"]
+    straight = _final(tmp_path / "straight", ov)
+    r = S.load("two-phase-box-small", ov)
+    crashed = tmp_path / "crashed"
+    Runner(r, out=crashed, quiet=True).run()
+    for late in sorted(crashed.glob("snapshot_*.hdf5"))[2:]:   # lost in the "crash"
+        late.unlink()
+    assert Snapshot(sorted(crashed.glob("snapshot_*.hdf5"))[-1]).time > 0
+    resumed = Runner(r, out=crashed, resume=True, quiet=True)
+    resumed.run()
+    for name in ("pos", "vel", "entropy"):
+        assert np.array_equal(getattr(straight, name), getattr(resumed.sim.particles, name)), name
+    assert len(resumed.snapshot_paths()) == 4                    # t = 0, 1, 2, 3 Myr
+
+
 def test_snapshot_write_is_atomic(tmp_path, monkeypatch):
     from hydro.particles import Particles
     p = Particles(np.random.default_rng(0).random((50, 3)), 0.0, 1.0, 1.0)
