@@ -89,9 +89,14 @@ def wall_from_log(out: Path) -> dict:
     import re
     log = (out / "run.log").read_text() if (out / "run.log").exists() else ""
     res = {}
-    walls = re.findall(r"wall=(\d+)m(\d+)s", log)
-    if walls:
-        res["wall_s"] = float(int(walls[-1][0]) * 60 + int(walls[-1][1]))
+    # one segment per start or --resume; each segment's wall clock restarts at 0
+    total = 0.0
+    for seg in re.split(r"resumed from .*\n", log):
+        walls = re.findall(r"wall=(\d+)m(\d+)s", seg)
+        if walls:
+            total += int(walls[-1][0]) * 60 + int(walls[-1][1])
+    res["wall_s"] = total
+    res["segments"] = log.count("resumed from") + 1
     done = re.findall(r"done: .* in (\d+) steps; timing (\{.*\})", log)
     if done:
         res["steps"] = int(done[-1][0])
