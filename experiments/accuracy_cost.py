@@ -108,18 +108,7 @@ def point_set(name, sampling, n):
     CDF coordinate by coordinate, as fields.sample does for its untiled glass."""
     if sampling == "poisson":
         return fields.sample(name, n, "poisson", seed=n)
-    u = unit_glass(n)
-    x = u.copy()
-    if name == "sheet":
-        x[:, 2] = fields._inv_cdf1(u[:, 2])
-    elif name == "filament":
-        x[:, 0] = fields._inv_cdf1(u[:, 0])
-        x[:, 1] = fields._inv_cdf1(u[:, 1])
-    elif name != "uniform":
-        raise ValueError(f"field {name!r} has no glass sampling")
-    x = np.mod(x, 1.0)
-    x[x >= 1.0] = 0.0
-    return x
+    return fields.map_uniform(name, unit_glass(n))
 
 
 def cell_centres(ng, ndim=3):

@@ -68,6 +68,7 @@ import fields  # noqa: E402
 
 import dtfe  # noqa: E402
 import sph  # noqa: E402
+from references import pynbody_density  # noqa: E402
 
 OUT = os.path.join(HERE, "output", "bench_density")
 SECTIONS = ("overhead", "periodic", "cgal", "sph", "memory")
@@ -105,26 +106,10 @@ def point_set(name, sampling, n, seed=1):
     else:
         u = np.random.default_rng(seed).random((n, 3))
     if name in ("sheet0", "filament0"):
-        x = u.copy()
-        axes = [2] if name == "sheet0" else [0, 1]
-        for a in axes:
-            x[:, a] = fields._inv_cdf1(u[:, a], b=0.0)
-    elif name == "uniform":
-        x = u
-    elif sampling == "poisson":
-        return fields.sample(name, n, "poisson", seed=seed)
-    else:
-        x = u.copy()
-        if name == "sheet":
-            x[:, 2] = fields._inv_cdf1(u[:, 2])
-        elif name == "filament":
-            x[:, 0] = fields._inv_cdf1(u[:, 0])
-            x[:, 1] = fields._inv_cdf1(u[:, 1])
-        else:
-            raise ValueError(f"no glass sampling for {name!r}")
-    x = np.mod(x, 1.0)
-    x[x >= 1.0] = 0.0
-    return x
+        return fields.map_uniform(name[:-1], u, b=0.0)
+    if name == "uniform" or sampling != "poisson":
+        return fields.map_uniform(name, u)
+    return fields.sample(name, n, "poisson", seed=seed)
 
 
 # ============================================================================ timing
@@ -153,19 +138,6 @@ def dtfe_run(x, m, box, backend="qhull"):
 
 def load():
     return [round(v, 2) for v in os.getloadavg()]
-
-
-def pynbody_density(x, threads, n_nb=N_NB):
-    """pynbody's SPH density of equal-mass points (total mass 1) in the periodic unit box."""
-    import pynbody
-    pynbody.config["number_of_threads"] = int(threads)
-    pynbody.config["sph"]["smooth-particles"] = int(n_nb)
-    n = len(x)
-    s = pynbody.new(gas=n)
-    s["pos"] = x
-    s["mass"] = np.full(n, 1.0 / n)
-    s.properties["boxsize"] = 1.0
-    return np.asarray(s.g["rho"], dtype=np.float64)
 
 
 def accuracy(rho, true=1.0):

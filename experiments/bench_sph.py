@@ -32,6 +32,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import sph
+
+from references import pynbody_density
 from sph import parallel
 from sph import tree as sph_tree
 from sph.kernel import kernel
@@ -53,18 +55,6 @@ def accuracy(rho):
     e = np.abs(np.log10(rho))
     return {"median_abs_log10": float(np.median(e)), "p90_abs_log10": float(np.percentile(e, 90)),
             "mean_rho": float(rho.mean())}
-
-
-def pynbody_density(x, threads):
-    import pynbody
-    pynbody.config["number_of_threads"] = threads
-    pynbody.config["sph"]["smooth-particles"] = N_NB
-    n = len(x)
-    s = pynbody.new(gas=n)
-    s["pos"] = x
-    s["mass"] = np.full(n, 1.0 / n)
-    s.properties["boxsize"] = 1.0
-    return np.asarray(s.g["rho"], dtype=np.float64)
 
 
 def glass(n, threads):

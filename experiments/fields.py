@@ -99,6 +99,22 @@ def true_density(name, x):
     raise ValueError(f"unknown field {name!r}; valid names: {FIELDS}")
 
 
+def map_uniform(name, u, b=BACKGROUND):
+    """Map uniform points u in the unit box onto the sheet / filament profile (inverse CDF of
+    the Gaussian-plus-background profile along the sheet's normal or the filament's two
+    transverse axes), wrapped into [0, 1). "uniform" returns u."""
+    axes = {"uniform": [], "sheet": [2], "filament": [0, 1]}.get(name)
+    if axes is None:
+        raise ValueError(f"field {name!r} is not a map of uniform points; valid: uniform, "
+                         "sheet, filament")
+    x = u.copy()
+    for a in axes:
+        x[:, a] = _inv_cdf1(u[:, a], b=b)
+    x = np.mod(x, 1.0)
+    x[x >= 1.0] = 0.0
+    return x
+
+
 def sample(name, n, sampling="poisson", seed=0):
     """n positions sampling field ``name``; masses are 1/n each."""
     rng = np.random.default_rng(seed)
@@ -109,17 +125,8 @@ def sample(name, n, sampling="poisson", seed=0):
         u = rng.random((n, 3))
     else:
         raise ValueError(f"unknown sampling {sampling!r}; valid: poisson, glass")
-    if name == "uniform":
-        return u
-    if name == "sheet":
-        x = u.copy()
-        x[:, 2] = _inv_cdf1(u[:, 2])
-        return np.mod(x, 1.0)
-    if name == "filament":
-        x = u.copy()
-        x[:, 0] = _inv_cdf1(u[:, 0])
-        x[:, 1] = _inv_cdf1(u[:, 1])
-        return np.mod(x, 1.0)
+    if name in ("uniform", "sheet", "filament"):
+        return map_uniform(name, u)
     if name == "clumps":
         if sampling == "glass":
             raise ValueError("the clump field is sampled by Poisson draws only")
