@@ -95,16 +95,16 @@ def _blob(n_bg=512, contrast=1e4, side=0.25, mass_ratio=100.0, seed=0):
 
 @pytest.mark.parametrize("estimator,viscosity,bound", [("sph", Viscosity(), None),
                                                        ("dtfe", None, 1e-12),
-                                                       ("dtfe", Viscosity(), 1e-6)])
+                                                       ("dtfe", Viscosity(), 1e-12)])
 def test_dense_blob_in_pressure_equilibrium(estimator, viscosity, bound):
     """A 1e4-contrast cube in uniform pressure (the hydrostatic square test).
 
-    DTFE: the pressure force vanishes identically at equal pressure (eq. 7.10): without
-    viscosity the blob stays at rest to round-off (measured 4e-16 c; bound 1e-12). With the
-    viscosity, its explicit update between the light background and the heavy blob particles
-    is unstable and round-off grows ~3x per step (measured 5e-9 c at t = 0.1 at C_cfl = 0.3,
-    2e-10 at 0.15; a known limitation, see README): bound 1e-6 c, far below any hydrodynamic
-    response, so that a faster growth is caught.
+    DTFE: the pressure force vanishes identically at equal pressure (eq. 7.10), so the blob
+    stays at rest to round-off, with and without viscosity (measured 4e-16 c; bound 1e-12).
+    With the viscosity this needs the density-symmetric DTFE pair vector (hydro.estimators.
+    dtfe_estimator): weighted by rho_j^2 instead of rho_i rho_j, the explicit viscous update
+    between light background and heavy blob particles was unstable and round-off grew ~3x
+    per step.
     SPH: the surface-tension artefact at the contact (E0 error of the kernel sum) drives
     motions of order the sound speed (measured 1.4 c at t = 0.1); it must be visible
     (> 1e-3 c) and the run must stay finite and conservative. Energy: 1 % (measured 6e-5

@@ -20,10 +20,15 @@ dV/dx is credited to the particle it is an image of, and only the particles' own
 formed (a ghost's W is its original's, counted once).
 
 Viscosity pairs are the Delaunay edges (i, j). The pair vector is built from the same
-geometry: with A_ij = (m_j d rho_j/dx_i - m_i d rho_i/dx_j) / 2, which for SPH densities is
-m_i m_j grad_i Wbar_ij exactly, we use its central part B_ij = -|A_ij . e_ij| e_ij with
-e_ij = (x_i - x_j)/|x_i - x_j|. Central and antisymmetric, it conserves momentum and angular
-momentum, and B_ij . v_ij > 0 for approaching pairs, so viscous heating is never negative.
+geometry. For SPH densities A_ij = (m_j d rho_j/dx_i - m_i d rho_i/dx_j) / 2 is exactly
+m_i m_j grad_i Wbar_ij; for DTFE, m_j d rho_j/dx_i = -(rho_j^2/(D+1)) dW_j/dx_i carries the
+square of the neighbour's density, which between a light diffuse particle and a heavy dense
+one (1e4 contrast) makes the explicit viscous update unstable. We therefore use the
+density-symmetric form A_ij = -(rho_i rho_j/(D+1)) (dW_j/dx_i - dW_i/dx_j) / 2 (the same for
+equal densities, and rho_i rho_j ~ m_i m_j / h^6 like the SPH pair) and its central part
+B_ij = -|A_ij . e_ij| e_ij with e_ij = (x_i - x_j)/|x_i - x_j|. Central and antisymmetric, it
+conserves momentum and angular momentum, and B_ij . v_ij > 0 for approaching pairs, so
+viscous heating is never negative.
 
 The resolution length is h_i = W_i^(1/D).
 """
@@ -98,7 +103,7 @@ def _rows(inc_ptr, inc_s, inc_w, S, origin, G, coef, fill, ptr_out, col_out, vec
 
 
 @njit(cache=True)
-def _edge_pairs(ptr, col, vec, mass, pos, box, periodic):
+def _edge_pairs(ptr, col, vec, mass, rho, pos, box, periodic):
     """Viscosity pairs (i < j) from the Jacobian's off-diagonal pattern (Delaunay edges)."""
     n = ptr.size - 1
     D = vec.shape[1]
@@ -131,12 +136,13 @@ def _edge_pairs(ptr, col, vec, mass, pos, box, periodic):
                 DX[p, d] = dx
                 r2 += dx * dx
             r = np.sqrt(r2)
-            # A_ab = (m_b d rho_b/dx_a - m_a d rho_a/dx_b) / 2, projected on e_ab
+            # A_ab = -(rho_a rho_b / (D+1)) (dW_b/dx_a - dW_a/dx_b) / 2, projected on e_ab
+            # (m_b d rho_b/dx_a = -(rho_b^2/(D+1)) dW_b/dx_a: rescale rho_b^2 to rho_a rho_b)
             proj = 0.0
             for d in range(D):
-                Aab = -0.5 * mass[a] * vec[k, d]
+                Aab = -0.5 * (rho[b] / rho[a]) * mass[a] * vec[k, d]
                 if kb >= 0:
-                    Aab += 0.5 * mass[b] * vec[kb, d]
+                    Aab += 0.5 * (rho[a] / rho[b]) * mass[b] * vec[kb, d]
                 proj += Aab * DX[p, d] / r
             mag = -abs(proj)
             for d in range(D):
@@ -216,7 +222,8 @@ class DTFEEstimator(Estimator):
         self.last_tessellation = tess
         rho = tess.density(mass)
         jac = dtfe_jacobian(tess, rho, mass)
-        I, J, DX, B = _edge_pairs(jac.ptr, jac.col, jac.vec, mass, pos, np.asarray(box, float), True)
+        I, J, DX, B = _edge_pairs(jac.ptr, jac.col, jac.vec, mass, rho, pos,
+                                  np.asarray(box, float), True)
         h = tess.contiguous_volumes ** (1.0 / tess.ndim)
         info = dict(tess.stats)
         info["time_neighbours"] = t1 - t0            # the tessellation (with periodic ghosts)
