@@ -242,11 +242,7 @@ class Tessellation:
         if at is None:
             at = 0.5 * (lo[axis] + hi[axis])
         other = [a for a in range(3) if a != axis]
-        u = lo[other[0]] + (np.arange(resolution[0]) + 0.5) * (hi[other[0]] - lo[other[0]]) / resolution[0]
-        v = lo[other[1]] + (np.arange(resolution[1]) + 0.5) * (hi[other[1]] - lo[other[1]]) / resolution[1]
-        U, V = np.meshgrid(u, v, indexing="ij")
-        X = np.empty((U.size, 3))
-        X[:, other[0]], X[:, other[1]], X[:, axis] = U.ravel(), V.ravel(), at
+        X = validate.plane_points(lo, hi, axis, at, resolution)
         img = self.interpolate(values, X).reshape(resolution)
         return img, (lo[other[0]], hi[other[0]], lo[other[1]], hi[other[1]])
 

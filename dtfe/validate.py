@@ -105,3 +105,16 @@ def particle_set(positions, masses=None, box=None, ndims=(2, 3)):
         check_inside_box(x, b)
     m = None if masses is None else as_masses(masses, len(x))
     return x, m, b
+
+
+def plane_points(lo, hi, axis, at, resolution):
+    """Pixel centres of a zero-thickness slice x_axis = at of the box [lo, hi] (3D), shape
+    (resolution[0] * resolution[1], 3), ordered (i, j) over the two other axes in increasing
+    order; shared by the DTFE and SPH slice helpers so their images line up pixel for pixel."""
+    o = [a for a in range(3) if a != axis]
+    u = lo[o[0]] + (np.arange(resolution[0]) + 0.5) * (hi[o[0]] - lo[o[0]]) / resolution[0]
+    v = lo[o[1]] + (np.arange(resolution[1]) + 0.5) * (hi[o[1]] - lo[o[1]]) / resolution[1]
+    U, V = np.meshgrid(u, v, indexing="ij")
+    X = np.empty((U.size, 3))
+    X[:, o[0]], X[:, o[1]], X[:, axis] = U.ravel(), V.ravel(), at
+    return X

@@ -133,11 +133,7 @@ class Interpolator:
         if at is None:
             at = 0.5 * (lo[axis] + hi[axis])
         o = [a for a in range(3) if a != axis]
-        u = lo[o[0]] + (np.arange(resolution[0]) + 0.5) * (hi[o[0]] - lo[o[0]]) / resolution[0]
-        v = lo[o[1]] + (np.arange(resolution[1]) + 0.5) * (hi[o[1]] - lo[o[1]]) / resolution[1]
-        U, V = np.meshgrid(u, v, indexing="ij")
-        X = np.empty((U.size, 3))
-        X[:, o[0]], X[:, o[1]], X[:, axis] = U.ravel(), V.ravel(), at
+        X = validate.plane_points(lo, hi, axis, at, resolution)
         out = self(values, X)
         img = out.reshape(tuple(resolution) + out.shape[1:])
         return img, (lo[o[0]], hi[o[0]], lo[o[1]], hi[o[1]])
