@@ -12,7 +12,12 @@ seed eq. 3.4, and the kicks. Reported per estimator and N:
     split of t_step from Simulation.timing: "neighbours" (SPH tree, neighbour search and the
     h solve of eq. 2.6; DTFE the periodic Delaunay tessellation), "jacobian" (the rest of the
     estimator: rho from the tessellation, d rho/dx rows, viscosity pairs), "forces" (eq. 7.7 and
-    the viscosity sums), "integrate" (kicks, drift, wrap, flip correction), "other" (the rest).
+    the viscosity sums), "integrate" (kicks, drift, wrap, flip correction), "other" (the rest),
+    step / bare Qhull                      t_step over one scipy.spatial.Delaunay of the same
+                                           N positions in the same process (a load-independent
+                                           ratio; DTFE cannot beat ~1.3 of it with Qhull).
+
+"dtfe-cgal" runs DTFE with the CGAL tessellation backend (pip install cgal; same simplices).
 
 Particles: N = 64000 is 2^3 copies of the cached 8000-particle SPH glass (seed 0), N = 262144
 (--big) 2^3 copies of the 32768-particle glass (seed 11), each scaled into the unit box: a
@@ -48,6 +53,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
+from scipy.spatial import Delaunay
 
 from hydro.ic import glass, sedov_blast
 from hydro.particles import Particles
@@ -77,7 +83,8 @@ def warm_up(estimators):
     """Compile (or load from numba's cache) every kernel on a small set."""
     x = glass(512, 1.0, seed=0)
     for est in estimators:
-        sim = Simulation(make_particles(x), est, box=1.0)
+        name, params = VARIANTS[est]
+        sim = Simulation(make_particles(x), name, box=1.0, estimator_params=params)
         for _ in range(2):
             sim.step()
 
@@ -95,10 +102,26 @@ def time_steps(sim, steps):
     return walls
 
 
+VARIANTS = {"sph": ("sph", None), "dtfe": ("dtfe", None),
+            "dtfe-cgal": ("dtfe", {"backend": "cgal"})}
+
+
+def qhull_baseline(x, repeats=2):
+    """Bare scipy.spatial.Delaunay (Qhull) on the same N positions, best of ``repeats``."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        Delaunay(x)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def bench(est, n, steps, threads):
     x = bench_positions(n)
-    sim = Simulation(make_particles(x), est, box=1.0)
+    name, params = VARIANTS[est]
+    sim = Simulation(make_particles(x), name, box=1.0, estimator_params=params)
     walls = time_steps(sim, steps)
+    t_qhull = qhull_baseline(x)
     t_step = float(np.mean(walls))
     split = {k: sim.timing[k] / steps for k in PHASES}
     split["other"] = t_step - sum(split.values())
@@ -110,9 +133,11 @@ def bench(est, n, steps, threads):
            "dt": float(sim.timestep()),
            "mean_neighbours": info.get("mean_neighbours"),
            "viscosity_pairs": int(sim.dens.pairs.n),
-           "jacobian_entries": int(sim.dens.jacobian.col.size)}
+           "jacobian_entries": int(sim.dens.jacobian.col.size),
+           "qhull_baseline_s": t_qhull, "step_over_qhull": t_step / t_qhull}
     print(f"{est} N={n}: {t_step:.3f} s/step (min {np.min(walls):.3f}), "
-          f"{row['updates_per_s_per_core']:.3g} updates/s/core; split "
+          f"{row['updates_per_s_per_core']:.3g} updates/s/core, {t_step / t_qhull:.2f} x bare "
+          f"Qhull; split "
           + ", ".join(f"{k} {v:.3f}" for k, v in split.items()), flush=True)
     return row
 
@@ -182,7 +207,8 @@ def main():
     ap.add_argument("--n", type=int, nargs="+", default=[64000])
     ap.add_argument("--big", action="store_true", help="also N = 262144")
     ap.add_argument("--steps", type=int, default=3, help="timed steps per run")
-    ap.add_argument("--estimators", nargs="+", choices=("sph", "dtfe"), default=["sph", "dtfe"])
+    ap.add_argument("--estimators", nargs="+", choices=tuple(VARIANTS),
+                    default=["sph", "dtfe"], help="dtfe-cgal: DTFE with the CGAL backend")
     ap.add_argument("--pysph", action="store_true", help="also time PySPH's Sedov example")
     ap.add_argument("--pysph-steps", type=int, default=10)
     ap.add_argument("--pysph-install-timeout", type=float, default=0.0,
@@ -232,8 +258,8 @@ def main():
         result["earlier_meta"] = old.get("meta")
     path.write_text(json.dumps(result, indent=1))
     lines = ["| estimator | N | step [s] | updates/s | updates/s/core | neighbours/tess. | "
-             "density+Jacobian | forces | integrate | other |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "density+Jacobian | forces | integrate | other | step / bare Qhull |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         s = r["split_s"]
         lines.append(f"| {r['estimator'].upper()} | {r['n']} | {r['t_step_s']:.3f} | "
@@ -241,13 +267,18 @@ def main():
                      f"{s['neighbours']:.3f} ({100 * s['neighbours'] / r['t_step_s']:.0f} %) | "
                      f"{s['jacobian']:.3f} ({100 * s['jacobian'] / r['t_step_s']:.0f} %) | "
                      f"{s['forces']:.3f} ({100 * s['forces'] / r['t_step_s']:.0f} %) | "
-                     f"{s['integrate']:.3f} | {s['other'] + s['effects']:.3f} |")
+                     f"{s['integrate']:.3f} | {s['other'] + s['effects']:.3f} | "
+                     + (f"{r['step_over_qhull']:.2f} |" if "step_over_qhull" in r else "- |"))
     lines.append("")
     loads = ", ".join(f"{r['estimator']} {r['n']}: {r.get('load_average_at_end', [np.nan])[0]:.1f}"
                       for r in rows)
     lines.append(f"{threads} numba threads on {os.cpu_count()} cores; mean of the timed steps "
                  f"(steps_timed in the JSON) after one untimed step; 1-min load average at the "
-                 f"end of each run ({loads}): other jobs shared the 2 cores.")
+                 f"end of each run ({loads})"
+                 + ("; other jobs shared the 2 cores." if max(
+                     r.get("load_average_at_end", [0.0])[0] for r in rows) > 2.5 else ".")
+                 + " Step / bare Qhull: the step time over one scipy.spatial.Delaunay of the "
+                 "same N positions, timed in the same process.")
     if "pysph" in result:
         ps = result["pysph"]
         if not ps["available"]:

@@ -3,8 +3,19 @@
 Runs the shipped ``sedov`` scene (E = 1 into one particle for SPH, the 8 nearest for DTFE,
 rho = 1 glass, background at the minimum temperature, gamma 5/3) and compares the spherically
 averaged density profile with the self-similar solution (hydro.analytic.sedov) at t = 0.01,
-0.02, 0.04. The shock radius is where the binned density profile falls, outside its peak, to halfway
-between peak and background, compared with R = 1.15167 (E t^2 / rho)^(1/5); energy conservation is the total energy against E.
+0.02, 0.04, against R = 1.15167 (E t^2 / rho)^(1/5), with two measures of the shock radius:
+
+- R_K (the headline): the kinetic-energy-weighted mean radius of the particles,
+  sum m v^2 r / sum m v^2, divided by its self-similar value 0.933 R
+  (hydro.analytic.sedov.kinetic_radius). It uses positions and velocities only: no density
+  estimate, no binning, no threshold, the same for both estimators;
+- R_half: where the binned density profile falls, outside its peak, to halfway between peak
+  and background. The kernel (or tessellation) spreads the thin shell over a few smoothing
+  lengths, and the outer half-maximum of a smoothed shell lies outside the shell, so R_half
+  overestimates R by a fraction of h (kept for comparison with the earlier runs).
+
+Energy conservation is the total energy against E. The particles at each time are saved
+(sedov_<estimator>_t<t>.npz: pos, vel, mass, rho) for further analysis.
 
 Outputs (experiments/output/sedov/): sedov_profiles.png (Fig. 3.2 style), sedov.json.
 
@@ -57,7 +68,7 @@ def shock_radius(rc, mean, rho0=1.0):
     return rc[k]
 
 
-def run(estimator, n, times, seed=1):
+def run(estimator, n, times, seed=1, out=None):
     r = S.load("sedov", [f"ic.n={n}", f"ic.seed={seed}", f"hydro.estimator='{estimator}'"])
     sim, q = S.build(r)
     E0 = sim.energy()["total"]
@@ -72,7 +83,13 @@ def run(estimator, n, times, seed=1):
         # steep density shell
         Rv = shock_radius(rc, radial_profile(sim, field=radial_velocity(sim))[1], 0.0)
         R_exact = float(sedov.shock_radius(t, q["ic"]["energy"], q["ic"]["density"], sim.gamma))
-        rows.append({"t": t, "R_shock": float(Rs), "R_exact": R_exact,
+        p = sim.particles
+        RK = sedov.kinetic_radius(p.pos, p.vel, p.mass, 0.5 * sim.box, sim.box, sim.gamma)
+        if out is not None:
+            np.savez_compressed(out / f"sedov_{estimator}_t{t:g}.npz", pos=p.pos, vel=p.vel,
+                                mass=p.mass, rho=sim.dens.rho, t=sim.t)
+        rows.append({"t": t, "R_kinetic": RK, "R_kinetic_rel_error": RK / R_exact - 1,
+                     "R_shock": float(Rs), "R_exact": R_exact,
                      "R_rel_error": float(Rs / R_exact - 1),
                      "R_shock_velocity": float(Rv), "R_velocity_rel_error": float(Rv / R_exact - 1), "energy_error": float(sim.energy()["total"] / E0 - 1),
                      "peak_density": float(mean.max()), "steps": sim.step_count,
@@ -97,7 +114,7 @@ def main():
     fig, axes = plt.subplots(1, len(a.estimators), figsize=(6 * len(a.estimators), 4.5), squeeze=False)
     for ax, est in zip(axes[0], a.estimators):
         print(f"sedov: {est}, N = {a.n}", flush=True)
-        rows, profiles, timing = run(est, a.n, a.times, a.seed)
+        rows, profiles, timing = run(est, a.n, a.times, a.seed, out)
         results[est] = {"rows": rows, "timing": timing, "n": a.n}
         r = np.linspace(1e-3, 0.5, 500)
         for (t, rc, mean), c in zip(profiles, ("C0", "C1", "C2", "C3")):

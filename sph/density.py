@@ -9,7 +9,10 @@
 
 ``density`` returns (rho, h); ``estimate`` returns everything a hydro step needs (rho, h, f,
 drho/dh, the gather neighbour lists, solver diagnostics) and accepts the previous step's h as
-a starting guess, so that a step costs one neighbour gather and one or two Newton iterations.
+a starting guess, so that a step costs one neighbour gather and one or two Newton iterations:
+the gather lists are cut from the candidates the h solve already holds and the symmetric pairs
+are derived from them (sph.neighbours.pairs_from_gather), so one tree walk serves the density,
+the SPH Jacobian and the viscosity pairs (about 30 % faster than separate walks at N = 64000).
 
 Input checks go through dtfe.validate, so SPH and DTFE reject bad input with the same
 messages; duplicate positions are found as zero-distance candidates of the h solve.
@@ -28,8 +31,8 @@ from dtfe import validate
 from . import parallel, smoothing
 from . import tree as _tree
 from .kernel import SUPPORT, kernel, kernel_dh
-from .neighbours import (Neighbours, Pairs, buffers, check_support, gather_lists, group,
-                         leaf_max, pair_lists, support_radii)
+from .neighbours import (Neighbours, Pairs, buffers, check_support, from_solve, group,
+                         leaf_max, pairs_from_gather, support_radii)
 
 
 
@@ -220,9 +223,10 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
     else:
         hg = support_radii(h_guess, n)[t.row_orig] / SUPPORT
         margin = 1.05
-    h, rho, drho, resid, evals, gathers, status, dup = smoothing.solve(
+    emit = neighbours or pairs
+    h, rho, drho, resid, evals, gathers, status, dup, *lists = smoothing.solve(
         t, m[t.row_orig], hg, Mr, float(rho_floor), R_cap, h_start, margin, float(tol),
-        int(max_iter), threads)
+        int(max_iter), threads, emit=emit)
     if dup.any():
         rows = np.flatnonzero(dup)
         same = np.array(smoothing.coincident(t, rows), dtype=np.int64).reshape(-1, 2)
@@ -240,10 +244,10 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
                    n_neighbours=float(n_neighbours), rho_floor=float(rho_floor), box=b)
     if symmetrized:
         res.rho_sym = _to_input(t, _kernel_sums(t, m[t.row_orig], h, True, threads)[0])
-    if neighbours:
-        res.neighbours = gather_lists(t, SUPPORT * h, threads)
-    if pairs:
-        res.pairs = pair_lists(t, SUPPORT * h, threads)
+    if emit:    # the gather lists come with the h solve; the pairs follow from them
+        nb = from_solve(t, lists[0])
+        res.neighbours = nb if neighbours else None
+        res.pairs = pairs_from_gather(nb) if pairs else None
     return res
 
 

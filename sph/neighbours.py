@@ -151,6 +151,88 @@ def _lists_pass(l0, l1, tree, H, node_H, mode, fill, counts, row_offset, out_i, 
 
 
 @njit(cache=True)
+def _csr(n, orig, row, j, dx, r):
+    """Gather entries in storage rows (grouped by row) -> CSR in the caller's order."""
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    for k in range(row.size):
+        offsets[orig[row[k]] + 1] += 1
+    for a in range(n):
+        offsets[a + 1] += offsets[a]
+    fill = offsets[:n].copy()
+    idx = np.empty(row.size, dtype=np.int64)
+    dx2 = np.empty_like(dx)
+    r2 = np.empty_like(r)
+    for k in range(row.size):
+        a = orig[row[k]]
+        p = fill[a]
+        idx[p] = orig[j[k]]
+        dx2[p] = dx[k]
+        r2[p] = r[k]
+        fill[a] = p + 1
+    return offsets, idx, dx2, r2
+
+
+@njit(cache=True)
+def _pairs_from_gather(offsets, indices, dx, r):
+    """Every unordered pair (i < j) that appears in either gather list, once, ordered by i:
+    exactly the pairs with r_ij < 2 max(h_i, h_j). dx = x_i - x_j from i's list if the entry
+    is there, else the negated entry of j's list."""
+    n = offsets.size - 1
+    cnt = np.zeros(n + 1, dtype=np.int64)
+    for a in range(n):
+        for k in range(offsets[a], offsets[a + 1]):
+            cnt[min(a, indices[k]) + 1] += 1
+    for a in range(n):
+        cnt[a + 1] += cnt[a]
+    fill = cnt[:n].copy()
+    other = np.empty(cnt[n], dtype=np.int64)
+    src = np.empty(cnt[n], dtype=np.int64)       # entry index, negative (-k-1) if from j's list
+    for a in range(n):
+        for k in range(offsets[a], offsets[a + 1]):
+            b = indices[k]
+            lo = min(a, b)
+            p = fill[lo]
+            other[p] = max(a, b)
+            src[p] = k if a < b else -k - 1
+            fill[lo] = p + 1
+    mark = np.full(n, -1, dtype=np.int64)
+    I = np.empty(cnt[n], dtype=np.int64)
+    J = np.empty(cnt[n], dtype=np.int64)
+    DX = np.empty((cnt[n], dx.shape[1]))
+    R = np.empty(cnt[n])
+    m = 0
+    for i in range(n):
+        # entries from i's own list come first within the bucket (a < b), so they win
+        for p in range(cnt[i], cnt[i + 1]):
+            if src[p] < 0:
+                continue
+            mark[other[p]] = i
+            I[m], J[m], R[m] = i, other[p], r[src[p]]
+            DX[m] = dx[src[p]]
+            m += 1
+        for p in range(cnt[i], cnt[i + 1]):
+            if src[p] >= 0 or mark[other[p]] == i:
+                continue
+            mark[other[p]] = i
+            k = -src[p] - 1
+            I[m], J[m], R[m] = i, other[p], r[k]
+            DX[m] = -dx[k]
+            m += 1
+    return I[:m], J[:m], DX[:m], R[:m]
+
+
+def from_solve(tree, lists):
+    """Neighbours (CSR, caller's order) from the gather lists emitted by the h solve."""
+    row, j, dx, r = lists
+    return Neighbours(*_csr(tree.pos.shape[0], tree.row_orig, row, j, dx, r))
+
+
+def pairs_from_gather(nb: Neighbours) -> Pairs:
+    """The symmetric pairs (as :func:`pairs`) from complete gather lists, without a tree walk."""
+    return Pairs(*_pairs_from_gather(nb.offsets, nb.indices, nb.dx, nb.r))
+
+
+@njit(cache=True)
 def _separations(x, i, j, box, hbox):
     p, ndim = i.size, x.shape[1]
     dx = np.empty((p, ndim))

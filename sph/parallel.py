@@ -26,14 +26,15 @@ def threads(n: int | None = None) -> int:
     return n
 
 
-def run(kernel, n_items: int, *args, n_threads: int | None = None) -> None:
-    """Call ``kernel(start, stop, *args)`` over chunks covering range(n_items)."""
+def run(kernel, n_items: int, *args, n_threads: int | None = None) -> list:
+    """Call ``kernel(start, stop, *args)`` over chunks covering range(n_items); returns the
+    kernel's return values in chunk order (contiguous item ranges, so concatenating
+    per-chunk outputs gives the same arrays for any thread count)."""
     t = threads(n_threads)
     if t == 1 or n_items <= 1:
-        kernel(0, n_items, *args)
-        return
+        return [kernel(0, n_items, *args)]
     n_chunks = min(n_items, t * _CHUNKS_PER_THREAD)
     edges = [(k * n_items) // n_chunks for k in range(n_chunks + 1)]
     with ThreadPoolExecutor(max_workers=t) as pool:
-        for f in [pool.submit(kernel, a, b, *args) for a, b in zip(edges[:-1], edges[1:])]:
-            f.result()
+        return [f.result() for f in [pool.submit(kernel, a, b, *args)
+                                     for a, b in zip(edges[:-1], edges[1:])]]

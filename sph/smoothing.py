@@ -185,12 +185,63 @@ def _solve_alone(tree, mass, r, h0, R, Mr, rho_floor, R_cap, tol, max_iter, eval
                 R = min(R * max(grow, 1.25), R_cap)
                 hg = hs
                 continue
-        return hs, rs, ds, ph, st, evals, gathers, dup, rows, d2, d, m
+        return hs, rs, ds, ph, st, evals, gathers, dup, rows, d2, d, m, cnt
+
+
+@njit(cache=True)
+def _grow(out_row, out_j, out_dx, out_r, need):
+    """The emission buffers, doubled until they hold ``need`` entries."""
+    cap = out_row.size
+    if need <= cap:
+        return out_row, out_j, out_dx, out_r
+    while cap < need:
+        cap *= 2
+    r2, j2, dx2, rr2 = (np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64),
+                        np.empty((cap, out_dx.shape[1])), np.empty(cap))
+    k = out_row.size
+    r2[:k], j2[:k], dx2[:k], rr2[:k] = out_row, out_j, out_dx, out_r
+    return r2, j2, dx2, rr2
+
+
+@njit(cache=True)
+def _emit_group(r, H2, crow, cpos, d2, cnt, pos, wr, box, hbox, ne, e_row, e_j, e_dx, e_r):
+    """Append member r's gather entries (d2 < H2) from the leaf's candidates."""
+    ndim = pos.shape[1]
+    for k in range(cnt):
+        if d2[k] >= H2 or crow[k] == r:
+            continue
+        e_row[ne] = r
+        e_j[ne] = crow[k]
+        e_r[ne] = np.sqrt(d2[k])
+        for a in range(ndim):
+            dd = pos[r, a] - cpos[a, k]
+            if wr:
+                dd = _tree.wrap(dd, box[a], hbox[a])
+            e_dx[ne, a] = dd
+        ne += 1
+    return ne
+
+
+@njit(cache=True)
+def _emit_alone(r, H2, rows, d2, cnt, pos, box, hbox, ne, e_row, e_j, e_dx, e_r):
+    """Append the gather entries of a particle solved on its own (sph.tree.collect order)."""
+    ndim = pos.shape[1]
+    for k in range(cnt):
+        j = rows[k]
+        if d2[k] >= H2 or j == r:
+            continue
+        e_row[ne] = r
+        e_j[ne] = j
+        e_r[ne] = np.sqrt(d2[k])
+        for a in range(ndim):
+            e_dx[ne, a] = _tree.wrap(pos[r, a] - pos[j, a], box[a], hbox[a])
+        ne += 1
+    return ne
 
 
 @njit(nogil=True, cache=True)
 def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, tol, max_iter,
-           h, rho, drho, resid, evals, gathers, status, dup):
+           emit, h, rho, drho, resid, evals, gathers, status, dup):
     """Solve eq. 2.6 for every particle (storage-row order).
 
     The particles of a leaf share one candidate list gathered within R = 2 h margin of the
@@ -199,6 +250,9 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
     similar h) unless that differs much from a local estimate (_local_h). A member whose root
     lies beyond R/2 is finished on its own with a growing radius, capped at R_cap.
     Work items b0..b1 are blocks of LEAF_BLOCK leaves; outputs are written per row.
+    With ``emit`` the gather lists (r < 2 h, j != i) are taken from the candidates the solve
+    already holds and returned as (rows, neighbour rows, dx = x_i - x_j, r, count), so that
+    no second tree walk is needed.
     """
     pos, perm, start, end, leaves = tree.pos, tree.perm, tree.start, tree.end, tree.leaves
     n, ndim = pos.shape
@@ -212,6 +266,12 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
     m = np.empty(256)
     rows1, d21, d1, m1 = (np.empty(256, dtype=np.int64), np.empty(256), np.empty(256),
                           np.empty(256))
+    box, hbox = tree.box, tree.hbox
+    cnt1 = 0
+    cap = 64 * LEAF_BLOCK * 12 * (b1 - b0) if emit else 1
+    e_row, e_j, e_dx, e_r = (np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64),
+                             np.empty((cap, ndim)), np.empty(cap))
+    ne = 0
     for b in range(b0, b1):
         h_prev = -1.0
         for li in range(b * LEAF_BLOCK, min(nl, (b + 1) * LEAF_BLOCK)):
@@ -247,6 +307,7 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
                                                    rho_floor, tol, max_iter)
                 evals[r] = it
                 gathers[r] = 1
+                alone = False
                 if st == _BEYOND:
                     if R >= R_cap:
                         st = CAPPED
@@ -254,28 +315,46 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
                         grow = (Mr / max(ph + Mr, 1e-300 * Mr)) ** (1.0 / ndim) * 1.05
                         R1 = min(R * max(grow, 1.25), R_cap)
                         (hs, rs, ds, ph, st, evals[r], g, dp,
-                         rows1, d21, d1, m1) = _solve_alone(tree, mass, r, hs, R1, Mr,
-                                                            rho_floor, R_cap, tol, max_iter,
-                                                            it, stack, rows1, d21, d1, m1)
+                         rows1, d21, d1, m1, cnt1) = _solve_alone(tree, mass, r, hs, R1, Mr,
+                                                                  rho_floor, R_cap, tol,
+                                                                  max_iter, it, stack, rows1,
+                                                                  d21, d1, m1)
                         gathers[r] += g
                         dup[r] = dup[r] or dp
+                        alone = True
                 h[r], rho[r], drho[r], resid[r], status[r] = hs, rs, ds, ph / Mr, st
                 h_prev = hs
+                if emit:
+                    H2 = (SUPPORT * hs) ** 2
+                    if alone:
+                        e_row, e_j, e_dx, e_r = _grow(e_row, e_j, e_dx, e_r, ne + cnt1)
+                        ne = _emit_alone(r, H2, rows1, d21, cnt1, pos, box, hbox, ne,
+                                         e_row, e_j, e_dx, e_r)
+                    else:
+                        e_row, e_j, e_dx, e_r = _grow(e_row, e_j, e_dx, e_r, ne + cnt)
+                        ne = _emit_group(r, H2, crow, cpos, d2, cnt, pos, wr, box, hbox, ne,
+                                         e_row, e_j, e_dx, e_r)
+    return e_row, e_j, e_dx, e_r, ne
 
 
 def solve(tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, tol, max_iter,
-          n_threads=None):
+          n_threads=None, emit=False):
     """Solve eq. 2.6 for every particle (storage-row order), see _solve.
 
-    Returns h, rho, drho_dh, phi/Mr, evaluations, gathers, status, duplicate flag.
+    Returns h, rho, drho_dh, phi/Mr, evaluations, gathers, status, duplicate flag, and with
+    ``emit`` also the gather lists as flat arrays in storage rows (row, neighbour row, dx, r),
+    grouped by row in storage order.
     """
     n = tree.pos.shape[0]
     out = (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64),
            np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int8), np.zeros(n, dtype=np.bool_))
     n_blocks = (tree.leaves.size + LEAF_BLOCK - 1) // LEAF_BLOCK
-    parallel.run(_solve, n_blocks, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin,
-                 tol, max_iter, *out, n_threads=n_threads)
-    return out
+    parts = parallel.run(_solve, n_blocks, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start,
+                         margin, tol, max_iter, bool(emit), *out, n_threads=n_threads)
+    if not emit:
+        return out
+    lists = tuple(np.concatenate([p[k][:p[4]] for p in parts]) for k in range(4))
+    return out + (lists,)
 
 
 @njit(cache=True)

@@ -58,9 +58,11 @@ def test_sedov_small(estimator):
     """Shock radius and energy of the point explosion at N = 4096, t = 0.04.
 
     The seed's criterion is 3 % on R = 1.15167 (E t^2/rho)^(1/5) at N = 64000
-    (experiments/sedov.py); at N = 4096 the shock is ~1.5 smoothing lengths wide and the
-    half-maximum radius is within ~8 % (measured), so the bound here is 12 %.
-    Energy: 1 % (the seed's criterion holds at this N for both estimators).
+    (experiments/sedov.py). At N = 4096 the shock is ~1.5 smoothing lengths wide: the
+    kinetic-energy radius R_K (hydro.analytic.sedov.kinetic_radius, no density estimate
+    involved) is within 2.2 % (SPH) and 2.9 % (DTFE), measured, so the bound is 5 %; the
+    half-maximum radius of the binned density carries the kernel's smoothing of the shell
+    (+8 % measured), bound 12 %. Energy: 1 % (the seed's criterion holds at this N).
     """
     r = S.load("sedov", ["ic.n=4096", f"hydro.estimator='{estimator}'"])
     sim, q = S.build(r)
@@ -68,7 +70,34 @@ def test_sedov_small(estimator):
     sim.run(0.04)
     R = _shock_radius(sim)
     assert abs(R / sedov.shock_radius(0.04) - 1.0) < 0.12
+    p = sim.particles
+    RK = sedov.kinetic_radius(p.pos, p.vel, p.mass, 0.5 * sim.box, sim.box)
+    assert abs(RK / sedov.shock_radius(0.04) - 1.0) < 0.05
     assert abs(sim.energy()["total"] / e0 - 1.0) < 0.01
+
+
+def test_kinetic_radius_recovers_the_shock_of_the_sampled_solution():
+    """R_K from particles drawn from the self-similar solution itself equals R_s.
+
+    20000 equal-mass particles at radii drawn from the exact enclosed-mass profile, random
+    directions, radial velocity u(r): <r>_K / 0.933 must give R_s within 0.5 % (the sampling
+    noise of <r>_K is ~0.1 %); a wrong ratio or a wrong weight fails this.
+    """
+    t = 0.04
+    R = sedov.shock_radius(t)
+    r = np.linspace(0.0, 1.5 * R, 30001)
+    rho, u, _ = sedov.profile(r, t)
+    dm = 4.0 * np.pi * r**2 * rho
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dm[1:] + dm[:-1]) * np.diff(r))])
+    rng = np.random.default_rng(3)
+    n = 20000
+    rs = np.interp(rng.random(n) * cdf[-1], cdf, r)
+    nhat = rng.normal(size=(n, 3))
+    nhat /= np.linalg.norm(nhat, axis=1)[:, None]
+    pos = 0.5 + rs[:, None] * nhat
+    vel = np.interp(rs, r, u)[:, None] * nhat
+    RK = sedov.kinetic_radius(pos, vel, np.full(n, 1.0 / n), 0.5, box=1.0)
+    assert abs(RK / R - 1.0) < 0.005
 
 
 def test_sedov_constant():

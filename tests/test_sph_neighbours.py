@@ -65,6 +65,32 @@ def test_estimate_neighbours_are_the_support_lists():
     assert 35 < est.neighbours.counts.mean() + 1 < 55
 
 
+@pytest.mark.parametrize("box", [1.0, None])
+def test_lists_emitted_by_the_h_solve_match_the_tree_walk(box):
+    """The gather lists come out of the h solve and the pairs are derived from them; both must
+    equal the separate tree walks (sph.neighbours, sph.pairs) entry for entry, including
+    particles whose first search radius was too short (guess 0.6 h: solved on their own)."""
+    rng = np.random.default_rng(5)
+    n = 1500
+    x = rng.random((n, 3))
+    x[:300] = 0.45 + 0.1 * x[:300]                 # a clump: h varies by ~3x
+    m = rng.uniform(0.5, 2.0, n)
+    h0 = sph.estimate(x, m, box=box).h
+    est = sph.estimate(x, m, box=box, h_guess=0.6 * h0, pairs=True)
+    assert est.gathers.max() > 1                   # the grow-and-regather path ran
+    ref = sph.neighbours(x, est.h, box=box)
+    np.testing.assert_array_equal(est.neighbours.offsets, ref.offsets)
+    a = np.lexsort((est.neighbours.indices, est.neighbours.owners()))
+    b = np.lexsort((ref.indices, ref.owners()))
+    np.testing.assert_array_equal(est.neighbours.indices[a], ref.indices[b])
+    np.testing.assert_allclose(est.neighbours.dx[a], ref.dx[b], rtol=0, atol=1e-15)
+    p = sph.pairs(x, est.h, box=box)
+    a, b = np.lexsort((est.pairs.j, est.pairs.i)), np.lexsort((p.j, p.i))
+    np.testing.assert_array_equal(est.pairs.i[a], p.i[b])
+    np.testing.assert_array_equal(est.pairs.j[a], p.j[b])
+    np.testing.assert_allclose(est.pairs.dx[a], p.dx[b], rtol=0, atol=1e-15)
+
+
 def test_separations_minimum_image():
     x = np.array([[0.05, 0.5, 0.5], [0.95, 0.5, 0.5], [0.5, 0.5, 0.5], [0.5, 0.02, 0.97]])
     dx, r = sph.separations(x, [0, 0, 3], [1, 2, 2], box=1.0)

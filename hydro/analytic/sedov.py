@@ -52,6 +52,37 @@ def shock_radius(t, E=1.0, rho0=1.0, gamma=5.0 / 3.0):
     return shock_constant(gamma) * (E * np.asarray(t) ** 2 / rho0) ** 0.2
 
 
+def kinetic_radius_ratio(gamma: float = 5.0 / 3.0) -> float:
+    """<r>_K / R_s, the kinetic-energy-weighted mean radius of the self-similar solution,
+
+        <r>_K = int rho u^2 r^3 dr / int rho u^2 r^2 dr   ->   int g f^2 xi^3 / int g f^2 xi^2,
+
+    (0.933 for gamma = 5/3: the kinetic energy sits in the shell behind the shock). A particle
+    code measures <r>_K = sum m v^2 r / sum m v^2 from positions and velocities alone, with no
+    density estimate and no threshold, so R_K = <r>_K / ratio is a shock radius free of the
+    kernel smoothing that biases radii read off a binned density profile.
+    """
+    sol, _ = _profile(float(gamma))
+
+    def moment(k):
+        return quad(lambda xi: (lambda f, g, h: g * f * f * xi ** k)(*sol.sol(xi)),
+                    1e-4, 1.0, limit=200, epsabs=1e-14, epsrel=1e-12)[0]
+
+    return moment(3) / moment(2)
+
+
+def kinetic_radius(pos, vel, mass, centre, box=None, gamma: float = 5.0 / 3.0) -> float:
+    """Shock radius R_K = <r>_K / kinetic_radius_ratio(gamma) of a particle set, with
+    <r>_K = sum m v^2 r / sum m v^2 about ``centre`` (minimum image if ``box`` is periodic)."""
+    d = np.asarray(pos, dtype=np.float64) - np.asarray(centre, dtype=np.float64)
+    if box is not None:
+        b = np.broadcast_to(np.asarray(box, dtype=np.float64), d.shape[1:])
+        d -= b * np.round(d / b)
+    r = np.sqrt((d * d).sum(axis=1))
+    w = np.asarray(mass) * (np.asarray(vel) ** 2).sum(axis=1)
+    return float((w * r).sum() / w.sum() / kinetic_radius_ratio(gamma))
+
+
 def profile(r, t, E=1.0, rho0=1.0, gamma=5.0 / 3.0):
     """(rho, u, p) of the self-similar solution at radii r and time t (0 outside the shock)."""
     sol, xi0 = _profile(float(gamma))
