@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from sph import parallel
+
 from .thermo import pressure, sound_speed
 
 
@@ -55,13 +57,14 @@ class Forces:
     sound: np.ndarray     # (N,)
 
 
-@njit(cache=True)
-def _viscosity(I, J, DX, B, vel, mass, rho, c, h, alpha, beta, eta):
+@njit(nogil=True, cache=True)
+def _viscosity(p0, p1, I, J, DX, B, vel, mass, rho, c, h, alpha, beta, eta):
+    """Partial sums over pairs p0..p1 (acceleration, du/dt, signal velocity)."""
     n, D = vel.shape
     acc = np.zeros((n, D))
     dudt = np.zeros(n)
-    vsig = 2.0 * c.copy()
-    for p in range(I.size):
+    vsig = np.zeros(n)
+    for p in range(p0, p1):
         i, j = I[p], J[p]
         vr = 0.0
         r2 = 0.0
@@ -105,12 +108,14 @@ def hydro_forces(dens, vel, mass, entropy, gamma, visc: Viscosity | None) -> For
     c = sound_speed(entropy, rho, gamma)
     acc = pressure_acceleration(dens.jacobian, mass, P, rho)
     pr = dens.pairs
-    if visc is None:
-        a_v, dudt, vsig = _viscosity(pr.i, pr.j, pr.dx, pr.vec, vel, mass, rho, c, dens.h,
-                                     0.0, 0.0, 1.0)
-    else:
-        a_v, dudt, vsig = _viscosity(pr.i, pr.j, pr.dx, pr.vec, vel, mass, rho, c, dens.h,
-                                     visc.alpha, visc.beta, visc.eta)
-    acc += a_v
+    a, b, e = (0.0, 0.0, 1.0) if visc is None else (visc.alpha, visc.beta, visc.eta)
+    parts = parallel.run(_viscosity, pr.i.size, pr.i, pr.j, pr.dx, pr.vec, vel, mass, rho, c,
+                         dens.h, a, b, e, chunks=parallel.REDUCE_CHUNKS)
+    dudt = np.zeros(len(rho))
+    vsig = 2.0 * c
+    for a_v, du, vs in parts:      # in chunk order: the same round-off for any thread count
+        acc += a_v
+        dudt += du
+        np.maximum(vsig, vs, out=vsig)
     dAdt = (gamma - 1.0) * dudt / rho ** (gamma - 1.0)
     return Forces(acc=acc, dAdt=dAdt, vsig=vsig, pressure=P, sound=c)

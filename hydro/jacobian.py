@@ -13,12 +13,15 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from sph import parallel
 
-@njit(cache=True)
-def _transpose_dot(ptr, col, vec, w, n_cols):
+
+@njit(nogil=True, cache=True)
+def _transpose_dot(j0, j1, ptr, col, vec, w, n_cols):
+    """Partial sum over rows j0..j1 of w_j d rho_j / d x_i (scattered to columns i)."""
     D = vec.shape[1]
     out = np.zeros((n_cols, D))
-    for j in range(ptr.size - 1):
+    for j in range(j0, j1):
         wj = w[j]
         for k in range(ptr[j], ptr[j + 1]):
             i = col[k]
@@ -27,18 +30,15 @@ def _transpose_dot(ptr, col, vec, w, n_cols):
     return out
 
 
-@njit(cache=True)
-def _dot(ptr, col, vec, v):
-    n = ptr.size - 1
-    out = np.zeros(n)
-    for j in range(n):
+@njit(nogil=True, cache=True)
+def _dot(j0, j1, ptr, col, vec, v, out):
+    for j in range(j0, j1):
         s = 0.0
         for k in range(ptr[j], ptr[j + 1]):
             i = col[k]
             for d in range(vec.shape[1]):
                 s += vec[k, d] * v[i, d]
         out[j] = s
-    return out
 
 
 @dataclass
@@ -53,11 +53,20 @@ class Jacobian:
 
     def transpose_dot(self, w) -> np.ndarray:
         """F_i = sum_j w_j d rho_j / d x_i, shape (N, D)."""
-        return _transpose_dot(self.ptr, self.col, self.vec, np.ascontiguousarray(w, float), self.n)
+        parts = parallel.run(_transpose_dot, self.n, self.ptr, self.col, self.vec,
+                             np.ascontiguousarray(w, float), self.n,
+                             chunks=parallel.REDUCE_CHUNKS)
+        out = parts[0]
+        for p in parts[1:]:
+            out += p
+        return out
 
     def dot(self, v) -> np.ndarray:
         """d rho_j / dt = sum_i (d rho_j / d x_i) . v_i for velocities v (N, D)."""
-        return _dot(self.ptr, self.col, self.vec, np.ascontiguousarray(v, dtype=np.float64))
+        out = np.empty(self.n)
+        parallel.run(_dot, self.n, self.ptr, self.col, self.vec,
+                     np.ascontiguousarray(v, dtype=np.float64), out)
+        return out
 
     def rows(self) -> np.ndarray:
         return np.repeat(np.arange(self.n), np.diff(self.ptr))

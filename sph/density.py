@@ -245,9 +245,9 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
     if symmetrized:
         res.rho_sym = _to_input(t, _kernel_sums(t, m[t.row_orig], h, True, threads)[0])
     if emit:    # the gather lists come with the h solve; the pairs follow from them
-        nb = from_solve(t, lists[0])
+        nb = from_solve(t, lists[0], threads)
         res.neighbours = nb if neighbours else None
-        res.pairs = pairs_from_gather(nb) if pairs else None
+        res.pairs = pairs_from_gather(nb, SUPPORT * res.h, threads) if pairs else None
     return res
 
 

@@ -151,85 +151,100 @@ def _lists_pass(l0, l1, tree, H, node_H, mode, fill, counts, row_offset, out_i, 
 
 
 @njit(cache=True)
-def _csr(n, orig, row, j, dx, r):
-    """Gather entries in storage rows (grouped by row) -> CSR in the caller's order."""
-    offsets = np.zeros(n + 1, dtype=np.int64)
+def _blocks(n, row):
+    """Start and length of each storage row's block in the emitted lists (grouped by row)."""
+    start = np.zeros(n, dtype=np.int64)
+    count = np.zeros(n, dtype=np.int64)
     for k in range(row.size):
-        offsets[orig[row[k]] + 1] += 1
-    for a in range(n):
-        offsets[a + 1] += offsets[a]
-    fill = offsets[:n].copy()
-    idx = np.empty(row.size, dtype=np.int64)
-    dx2 = np.empty_like(dx)
-    r2 = np.empty_like(r)
-    for k in range(row.size):
-        a = orig[row[k]]
-        p = fill[a]
-        idx[p] = orig[j[k]]
-        dx2[p] = dx[k]
-        r2[p] = r[k]
-        fill[a] = p + 1
-    return offsets, idx, dx2, r2
+        if k == 0 or row[k] != row[k - 1]:
+            start[row[k]] = k
+        count[row[k]] += 1
+    return start, count
 
 
-@njit(cache=True)
-def _pairs_from_gather(offsets, indices, dx, r):
-    """Every unordered pair (i < j) that appears in either gather list, once, ordered by i:
-    exactly the pairs with r_ij < 2 max(h_i, h_j). dx = x_i - x_j from i's list if the entry
-    is there, else the negated entry of j's list."""
-    n = offsets.size - 1
-    cnt = np.zeros(n + 1, dtype=np.int64)
-    for a in range(n):
-        for k in range(offsets[a], offsets[a + 1]):
-            cnt[min(a, indices[k]) + 1] += 1
-    for a in range(n):
-        cnt[a + 1] += cnt[a]
-    fill = cnt[:n].copy()
-    other = np.empty(cnt[n], dtype=np.int64)
-    src = np.empty(cnt[n], dtype=np.int64)       # entry index, negative (-k-1) if from j's list
-    for a in range(n):
+@njit(nogil=True, cache=True)
+def _csr_fill(a0, a1, inv, orig, start, j, dx, r, offsets, idx, dx2, r2):
+    """Copy the emitted block of each particle a0..a1 (caller's order) into its CSR row."""
+    for a in range(a0, a1):
+        s = start[inv[a]]
+        p = offsets[a]
+        for k in range(offsets[a + 1] - p):
+            idx[p + k] = orig[j[s + k]]
+            dx2[p + k] = dx[s + k]
+            r2[p + k] = r[s + k]
+
+
+@njit(nogil=True, cache=True)
+def _in_row(offsets, indices, b, a):
+    for k in range(offsets[b], offsets[b + 1]):
+        if indices[k] == a:
+            return True
+    return False
+
+
+@njit(nogil=True, cache=True)
+def _pairs_pass(a0, a1, offsets, indices, dx, r, H, fill, pstart, I, J, DX, R):
+    """Rows a0..a1: each entry a -> b makes the pair {a, b} unless b < a and b's own list
+    holds a (then b's row makes it). Counts into pstart (fill=False) or writes (fill=True)
+    the pair as (min, max) with dx = x_min - x_max. Whether b's list holds a is r < H_b,
+    except within round-off of H_b, where b's list is searched."""
+    for a in range(a0, a1):
+        m = pstart[a] if fill else 0
         for k in range(offsets[a], offsets[a + 1]):
             b = indices[k]
-            lo = min(a, b)
-            p = fill[lo]
-            other[p] = max(a, b)
-            src[p] = k if a < b else -k - 1
-            fill[lo] = p + 1
-    mark = np.full(n, -1, dtype=np.int64)
-    I = np.empty(cnt[n], dtype=np.int64)
-    J = np.empty(cnt[n], dtype=np.int64)
-    DX = np.empty((cnt[n], dx.shape[1]))
-    R = np.empty(cnt[n])
-    m = 0
-    for i in range(n):
-        # entries from i's own list come first within the bucket (a < b), so they win
-        for p in range(cnt[i], cnt[i + 1]):
-            if src[p] < 0:
-                continue
-            mark[other[p]] = i
-            I[m], J[m], R[m] = i, other[p], r[src[p]]
-            DX[m] = dx[src[p]]
+            if b < a:
+                if abs(r[k] - H[b]) > 1e-12 * H[b]:
+                    if r[k] < H[b]:
+                        continue
+                elif _in_row(offsets, indices, b, a):
+                    continue
+            if fill:
+                if a < b:
+                    I[m], J[m] = a, b
+                    DX[m] = dx[k]
+                else:
+                    I[m], J[m] = b, a
+                    DX[m] = -dx[k]
+                R[m] = r[k]
             m += 1
-        for p in range(cnt[i], cnt[i + 1]):
-            if src[p] >= 0 or mark[other[p]] == i:
-                continue
-            mark[other[p]] = i
-            k = -src[p] - 1
-            I[m], J[m], R[m] = i, other[p], r[k]
-            DX[m] = -dx[k]
-            m += 1
-    return I[:m], J[:m], DX[:m], R[:m]
+        if not fill:
+            pstart[a] = m
 
 
-def from_solve(tree, lists):
+def from_solve(tree, lists, n_threads=None):
     """Neighbours (CSR, caller's order) from the gather lists emitted by the h solve."""
     row, j, dx, r = lists
-    return Neighbours(*_csr(tree.pos.shape[0], tree.row_orig, row, j, dx, r))
+    n = tree.pos.shape[0]
+    start, count = _blocks(n, row)
+    inv = np.empty(n, dtype=np.int64)
+    inv[tree.row_orig] = np.arange(n)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(count[inv], out=offsets[1:])
+    idx, dx2, r2 = np.empty_like(j), np.empty_like(dx), np.empty_like(r)
+    parallel.run(_csr_fill, n, inv, tree.row_orig, start, j, dx, r, offsets, idx, dx2, r2,
+                 n_threads=n_threads)
+    return Neighbours(offsets, idx, dx2, r2)
 
 
-def pairs_from_gather(nb: Neighbours) -> Pairs:
-    """The symmetric pairs (as :func:`pairs`) from complete gather lists, without a tree walk."""
-    return Pairs(*_pairs_from_gather(nb.offsets, nb.indices, nb.dx, nb.r))
+def pairs_from_gather(nb: Neighbours, H, n_threads=None) -> Pairs:
+    """Every unordered pair that appears in either gather list, once, as (i < j) with
+    dx = x_i - x_j: exactly the pairs with r_ij < 2 max(h_i, h_j), as :func:`pairs` finds
+    them with a tree walk, here without one (grouped by the row that supplies them).
+    H: the supports 2 h the lists were cut with (caller's order)."""
+    n = nb.offsets.size - 1
+    H = np.ascontiguousarray(H, dtype=np.float64)
+    cnt = np.zeros(n, dtype=np.int64)
+    none_i, none_f = np.empty(0, dtype=np.int64), np.empty(0)
+    parallel.run(_pairs_pass, n, nb.offsets, nb.indices, nb.dx, nb.r, H, False, cnt, none_i,
+                 none_i, np.empty((0, nb.dx.shape[1])), none_f, n_threads=n_threads)
+    pstart = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(cnt, out=pstart[1:])
+    P = int(pstart[-1])
+    I, J, DX, R = (np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int64),
+                   np.empty((P, nb.dx.shape[1])), np.empty(P))
+    parallel.run(_pairs_pass, n, nb.offsets, nb.indices, nb.dx, nb.r, H, True, pstart, I, J, DX,
+                 R, n_threads=n_threads)
+    return Pairs(I, J, DX, R)
 
 
 @njit(cache=True)

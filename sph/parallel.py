@@ -26,15 +26,36 @@ def threads(n: int | None = None) -> int:
     return n
 
 
-def run(kernel, n_items: int, *args, n_threads: int | None = None) -> list:
+REDUCE_CHUNKS = 8         # fixed chunk count for reductions (see run)
+
+
+def run(kernel, n_items: int, *args, n_threads: int | None = None,
+        chunks: int | None = None) -> list:
     """Call ``kernel(start, stop, *args)`` over chunks covering range(n_items); returns the
     kernel's return values in chunk order (contiguous item ranges, so concatenating
-    per-chunk outputs gives the same arrays for any thread count)."""
+    per-chunk outputs gives the same arrays for any thread count).
+
+    ``chunks`` fixes the number of chunks whatever the thread count: kernels that return
+    partial sums to be added up need it, so that the summation order, and hence the
+    round-off, does not depend on the number of threads.
+    """
     t = threads(n_threads)
-    if t == 1 or n_items <= 1:
+    if chunks is None and (t == 1 or n_items <= 1):
         return [kernel(0, n_items, *args)]
-    n_chunks = min(n_items, t * _CHUNKS_PER_THREAD)
+    n_chunks = max(1, min(n_items, chunks if chunks is not None else t * _CHUNKS_PER_THREAD))
     edges = [(k * n_items) // n_chunks for k in range(n_chunks + 1)]
-    with ThreadPoolExecutor(max_workers=t) as pool:
-        return [f.result() for f in [pool.submit(kernel, a, b, *args)
-                                     for a, b in zip(edges[:-1], edges[1:])]]
+    if t == 1:
+        return [kernel(a, b, *args) for a, b in zip(edges[:-1], edges[1:])]
+    pool = _pool(t)
+    return [f.result() for f in [pool.submit(kernel, a, b, *args)
+                                 for a, b in zip(edges[:-1], edges[1:])]]
+
+
+_POOLS: dict = {}
+
+
+def _pool(t: int) -> ThreadPoolExecutor:
+    """One long-lived pool per thread count (starting threads costs ~5 ms a pass)."""
+    if t not in _POOLS:
+        _POOLS[t] = ThreadPoolExecutor(max_workers=t, thread_name_prefix="sph")
+    return _POOLS[t]

@@ -106,6 +106,27 @@ def test_momentum_conserved_over_100_steps(name, n):
     assert np.abs(sim.momentum() - p0).max() < 1e-13 * scale
 
 
+@pytest.mark.parametrize("name", ["sph", "dtfe"])
+def test_steps_do_not_depend_on_the_thread_count(name, monkeypatch):
+    """Every pass writes its own slots or returns partial sums over a fixed chunking
+    (sph.parallel), so 1 and 3 worker threads give bit-identical trajectories."""
+    from sph import parallel
+    rng = np.random.default_rng(8)
+    n = 343
+    x = glass(n, 1.0, seed=3)
+    v = 0.3 * rng.standard_normal((n, 3))
+    out = []
+    for t in (1, 3):
+        monkeypatch.setattr(parallel, "threads", lambda n_threads=None, t=t: t)
+        sim = Simulation(Particles(x, v, 1.0 / n, 1.0), name, box=1.0)
+        for _ in range(5):
+            sim.step()
+        out.append((sim.particles.pos.copy(), sim.particles.vel.copy(),
+                    sim.particles.entropy.copy()))
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+
+
 def _sound_wave(n_side_glass=512, amp=1e-3):
     x = glass(n_side_glass, 1.0, seed=7)
     k = 2 * np.pi

@@ -22,26 +22,22 @@ import numpy as np
 from numba import njit
 
 import sph
+from sph import parallel
 from sph.kernel import kernel_dr
 
 from ..jacobian import Jacobian
 from .base import DensityResult, Estimator, PairSet
 
 
-@njit(cache=True)
-def _sph_rows(offsets, indices, dx, r, f, h, mass, ndim):
-    """CSR rows of d rho_a / d x_b from the gather lists (r_ab < 2 h_a), diagonal last."""
-    n = offsets.size - 1
+@njit(nogil=True, cache=True)
+def _sph_rows(a0, a1, offsets, indices, dx, r, f, h, mass, ndim, ptr, col, vec):
+    """CSR rows a0..a1 of d rho_a / d x_b from the gather lists (r_ab < 2 h_a), diagonal
+    last (row a occupies ptr[a]..ptr[a+1], one more than its neighbours)."""
     D = dx.shape[1]
-    ptr = np.empty(n + 1, dtype=np.int64)
-    ptr[0] = 0
-    for a in range(n):
-        ptr[a + 1] = ptr[a] + (offsets[a + 1] - offsets[a]) + 1
-    col = np.empty(ptr[n], dtype=np.int64)
-    vec = np.empty((ptr[n], D))
-    for a in range(n):
+    diag = np.zeros(D)
+    for a in range(a0, a1):
         out = ptr[a]
-        diag = np.zeros(D)
+        diag[:] = 0.0
         for k in range(offsets[a], offsets[a + 1]):
             b = indices[k]
             # grad_b W(r_ab, h_a) = -W'(r_ab, h_a) (x_a - x_b) / r_ab
@@ -54,18 +50,33 @@ def _sph_rows(offsets, indices, dx, r, f, h, mass, ndim):
         col[out] = a
         for d in range(D):
             vec[out, d] = diag[d]
-    return ptr, col, vec
 
 
-@njit(cache=True)
-def _pair_vectors(I, J, dx, r, h, mass, ndim):
+@njit(nogil=True, cache=True)
+def _pair_vectors(p0, p1, I, J, dx, r, h, mass, ndim, B):
     """B_ij = m_i m_j grad_i Wbar_ij = m_i m_j (W'(r, h_i) + W'(r, h_j)) / 2 (x_i - x_j) / r."""
-    B = np.empty_like(dx)
-    for p in range(I.size):
+    for p in range(p0, p1):
         i, j = I[p], J[p]
         c = mass[i] * mass[j] * 0.5 * (kernel_dr(r[p], h[i], ndim) + kernel_dr(r[p], h[j], ndim)) / r[p]
         for d in range(dx.shape[1]):
             B[p, d] = c * dx[p, d]
+
+
+def jacobian_rows(nb, f, h, mass, ndim) -> Jacobian:
+    """The SPH Jacobian (module docstring) from the gather lists ``nb``."""
+    n = nb.offsets.size - 1
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.diff(nb.offsets) + 1, out=ptr[1:])
+    col = np.empty(ptr[-1], dtype=np.int64)
+    vec = np.empty((ptr[-1], nb.dx.shape[1]))
+    parallel.run(_sph_rows, n, nb.offsets, nb.indices, nb.dx, nb.r, f, h, mass, ndim, ptr,
+                 col, vec)
+    return Jacobian(ptr, col, vec)
+
+
+def pair_vectors(pr, h, mass, ndim) -> np.ndarray:
+    B = np.empty_like(pr.dx)
+    parallel.run(_pair_vectors, pr.i.size, pr.i, pr.j, pr.dx, pr.r, h, mass, ndim, B)
     return B
 
 
@@ -96,14 +107,14 @@ class SPHEstimator(Estimator):
         self._h_prev = est.h
         nb = est.neighbours
         ndim = pos.shape[1]
-        ptr, col, vec = _sph_rows(nb.offsets, nb.indices, nb.dx, nb.r, est.f, est.h, mass, ndim)
+        jac = jacobian_rows(nb, est.f, est.h, mass, ndim)
         pr = est.pairs
-        B = _pair_vectors(pr.i, pr.j, pr.dx, pr.r, est.h, mass, ndim)
+        B = pair_vectors(pr, est.h, mass, ndim)
         info = {"max_residual": est.max_residual, "unconverged": est.n_unconverged,
                 "mean_neighbours": float(nb.counts.mean()),
                 "time_neighbours": t1 - t0,              # tree, neighbour search, h solve
                 "time_jacobian": time.perf_counter() - t1}
-        return DensityResult(rho=est.rho, jacobian=Jacobian(ptr, col, vec),
+        return DensityResult(rho=est.rho, jacobian=jac,
                              pairs=PairSet(pr.i, pr.j, pr.dx, B), h=est.h, info=info)
 
     def describe(self) -> dict:
