@@ -176,9 +176,12 @@ def try_install_pysph(timeout):
 
 
 def run_pysph(steps, openmp, workdir):
-    """Wall time of PySPH's Sedov example for `steps` and for 1 step (difference: per step)."""
+    """Wall time of PySPH's Sedov example for `steps` and for 1 step (difference: per step).
+
+    A first, untimed 1-step run generates and compiles PySPH's kernels (~20 s); the timed
+    runs reuse them from its cache, so the difference holds no start-up or code generation."""
     out = {}
-    for k in (1, 1 + steps):
+    for k in (1, 1, 1 + steps):
         code = PYSPH_SNIPPET % {"steps": k, "openmp": openmp}
         env = dict(os.environ, OMP_NUM_THREADS=str(numba.get_num_threads()))
         t0 = time.perf_counter()
@@ -210,7 +213,7 @@ def main():
     ap.add_argument("--estimators", nargs="+", choices=tuple(VARIANTS),
                     default=["sph", "dtfe"], help="dtfe-cgal: DTFE with the CGAL backend")
     ap.add_argument("--pysph", action="store_true", help="also time PySPH's Sedov example")
-    ap.add_argument("--pysph-steps", type=int, default=10)
+    ap.add_argument("--pysph-steps", type=int, default=50)
     ap.add_argument("--pysph-install-timeout", type=float, default=0.0,
                     help="first try `pip install pysph` for at most this many seconds (0: don't)")
     ap.add_argument("--pysph-note", default="", help="free text recorded with the PySPH result "

@@ -204,10 +204,13 @@ def _grow(out_row, out_j, out_dx, out_r, need):
 
 
 @njit(cache=True)
-def _emit_group(r, H2, crow, cpos, d2, cnt, pos, wr, box, hbox, ne, e_row, e_j, e_dx, e_r):
-    """Append member r's gather entries (d2 < H2) from the leaf's candidates."""
+def _emit_group(r, H2, crow, cpos, d2, near, nc, pos, wr, box, hbox, ne, e_row, e_j, e_dx,
+                e_r):
+    """Append member r's gather entries (d2 < H2) from the leaf's candidates near[:nc]
+    (those inside the search radius)."""
     ndim = pos.shape[1]
-    for k in range(cnt):
+    for q in range(nc):
+        k = near[q]
         if d2[k] >= H2 or crow[k] == r:
             continue
         e_row[ne] = r
@@ -262,13 +265,18 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
     stack = np.empty(_tree._STACK, dtype=np.int64)
     crow, cpos, d2 = buffers(256, ndim)
     cm = np.empty(256)
+    near = np.empty(256, dtype=np.int64)
     d = np.empty(256)
     m = np.empty(256)
     rows1, d21, d1, m1 = (np.empty(256, dtype=np.int64), np.empty(256), np.empty(256),
                           np.empty(256))
     box, hbox = tree.box, tree.hbox
     cnt1 = 0
-    cap = 64 * LEAF_BLOCK * 12 * (b1 - b0) if emit else 1
+    cap = 1
+    if emit and b1 > b0:
+        l_end = leaves[min(nl, b1 * LEAF_BLOCK) - 1]
+        rows_in = end[l_end] - start[leaves[b0 * LEAF_BLOCK]]
+        cap = max(1, int(rows_in * 1.5 * Mr / max(mass.mean(), 1e-300)))
     e_row, e_j, e_dx, e_r = (np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64),
                              np.empty((cap, ndim)), np.empty(cap))
     ne = 0
@@ -288,6 +296,7 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
             cnt, crow, cpos, d2 = group(tree, leaf, R, d2, d2, False, stack, crow, cpos, d2)
             if cm.size < crow.size:
                 cm, d, m = np.empty(crow.size), np.empty(crow.size), np.empty(crow.size)
+                near = np.empty(crow.size, dtype=np.int64)
             for k in range(cnt):
                 cm[k] = mass[crow[k]]
             wr = _tree.group_needs_wrap(tree, leaf, R)
@@ -299,6 +308,7 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
                     if d2[k] < R * R:
                         d[nc] = np.sqrt(d2[k])
                         m[nc] = cm[k]
+                        near[nc] = k
                         nc += 1
                         if d2[k] == 0.0 and crow[k] != r:
                             dup[r] = True
@@ -331,9 +341,9 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
                         ne = _emit_alone(r, H2, rows1, d21, cnt1, pos, box, hbox, ne,
                                          e_row, e_j, e_dx, e_r)
                     else:
-                        e_row, e_j, e_dx, e_r = _grow(e_row, e_j, e_dx, e_r, ne + cnt)
-                        ne = _emit_group(r, H2, crow, cpos, d2, cnt, pos, wr, box, hbox, ne,
-                                         e_row, e_j, e_dx, e_r)
+                        e_row, e_j, e_dx, e_r = _grow(e_row, e_j, e_dx, e_r, ne + nc)
+                        ne = _emit_group(r, H2, crow, cpos, d2, near, nc, pos, wr, box, hbox,
+                                         ne, e_row, e_j, e_dx, e_r)
     return e_row, e_j, e_dx, e_r, ne
 
 
