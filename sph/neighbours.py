@@ -150,28 +150,24 @@ def _lists_pass(l0, l1, tree, H, node_H, mode, fill, counts, row_offset, out_i, 
                 p += 1
 
 
-@njit(cache=True)
-def _blocks(n, row):
-    """Start and length of each storage row's block in the emitted lists (grouped by row)."""
-    start = np.zeros(n, dtype=np.int64)
-    count = np.zeros(n, dtype=np.int64)
-    for k in range(row.size):
-        if k == 0 or row[k] != row[k - 1]:
-            start[row[k]] = k
+@njit(nogil=True, cache=True)
+def _row_counts(row, ne, count):
+    """Add the entries of each storage row in one emitted chunk (rows are disjoint)."""
+    for k in range(ne):
         count[row[k]] += 1
-    return start, count
 
 
 @njit(nogil=True, cache=True)
-def _csr_fill(a0, a1, inv, orig, start, j, dx, r, offsets, idx, dx2, r2):
-    """Copy the emitted block of each particle a0..a1 (caller's order) into its CSR row."""
-    for a in range(a0, a1):
-        s = start[inv[a]]
-        p = offsets[a]
-        for k in range(offsets[a + 1] - p):
-            idx[p + k] = orig[j[s + k]]
-            dx2[p + k] = dx[s + k]
-            r2[p + k] = r[s + k]
+def _csr_fill(row, j, dx, r, ne, orig, offsets, idx, dx2, r2):
+    """Copy one emitted chunk (grouped by storage row) into the CSR rows (caller's order)."""
+    p = 0
+    for k in range(ne):
+        if k == 0 or row[k] != row[k - 1]:
+            p = offsets[orig[row[k]]]
+        idx[p] = orig[j[k]]
+        dx2[p] = dx[k]
+        r2[p] = r[k]
+        p += 1
 
 
 @njit(nogil=True, cache=True)
@@ -211,18 +207,20 @@ def _pairs_pass(a0, a1, offsets, indices, dx, r, H, fill, pstart, I, J, DX, R):
             pstart[a] = m
 
 
-def from_solve(tree, lists, n_threads=None):
-    """Neighbours (CSR, caller's order) from the gather lists emitted by the h solve."""
-    row, j, dx, r = lists
+def from_solve(tree, chunks, n_threads=None):
+    """Neighbours (CSR, caller's order) from the per-chunk gather lists of the h solve."""
     n = tree.pos.shape[0]
-    start, count = _blocks(n, row)
-    inv = np.empty(n, dtype=np.int64)
-    inv[tree.row_orig] = np.arange(n)
+    count = np.zeros(n, dtype=np.int64)
+    parallel.each(_row_counts, [(c[0], c[4], count) for c in chunks], n_threads)
+    per_particle = np.empty(n, dtype=np.int64)
+    per_particle[tree.row_orig] = count
     offsets = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(count[inv], out=offsets[1:])
-    idx, dx2, r2 = np.empty_like(j), np.empty_like(dx), np.empty_like(r)
-    parallel.run(_csr_fill, n, inv, tree.row_orig, start, j, dx, r, offsets, idx, dx2, r2,
-                 n_threads=n_threads)
+    np.cumsum(per_particle, out=offsets[1:])
+    P = int(offsets[-1])
+    D = tree.pos.shape[1]
+    idx, dx2, r2 = np.empty(P, dtype=np.int64), np.empty((P, D)), np.empty(P)
+    parallel.each(_csr_fill, [c + (tree.row_orig, offsets, idx, dx2, r2) for c in chunks],
+                  n_threads)
     return Neighbours(offsets, idx, dx2, r2)
 
 

@@ -51,6 +51,16 @@ def run(kernel, n_items: int, *args, n_threads: int | None = None,
                                  for a, b in zip(edges[:-1], edges[1:])]]
 
 
+def each(kernel, arg_tuples, n_threads: int | None = None) -> list:
+    """Call ``kernel(*args)`` for every tuple in ``arg_tuples`` on the pool; results in order.
+    For per-chunk outputs of an earlier :func:`run` that are processed chunk by chunk."""
+    t = threads(n_threads)
+    if t == 1 or len(arg_tuples) <= 1:
+        return [kernel(*a) for a in arg_tuples]
+    pool = _pool(t)
+    return [f.result() for f in [pool.submit(kernel, *a) for a in arg_tuples]]
+
+
 _POOLS: dict = {}
 
 

@@ -352,8 +352,8 @@ def solve(tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, tol, max_i
     """Solve eq. 2.6 for every particle (storage-row order), see _solve.
 
     Returns h, rho, drho_dh, phi/Mr, evaluations, gathers, status, duplicate flag, and with
-    ``emit`` also the gather lists as flat arrays in storage rows (row, neighbour row, dx, r),
-    grouped by row in storage order.
+    ``emit`` also the gather lists: a list of per-chunk (row, neighbour row, dx, r, count)
+    in storage rows, each grouped by row (sph.neighbours.from_solve turns them into CSR).
     """
     n = tree.pos.shape[0]
     out = (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64),
@@ -363,8 +363,7 @@ def solve(tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, tol, max_i
                          margin, tol, max_iter, bool(emit), *out, n_threads=n_threads)
     if not emit:
         return out
-    lists = tuple(np.concatenate([p[k][:p[4]] for p in parts]) for k in range(4))
-    return out + (lists,)
+    return out + ([p for p in parts if p[4] > 0],)
 
 
 @njit(cache=True)
