@@ -51,15 +51,10 @@ def radial_profile(sim, nbins=40, rmax=0.5, field=None):
     return 0.5 * (edges[1:] + edges[:-1]), mean, r
 
 
-def radial_velocity(sim):
-    d = sim.particles.pos - 0.5 * sim.box
-    r = np.sqrt((d ** 2).sum(axis=1))
-    return (sim.particles.vel * d).sum(axis=1) / np.maximum(r, 1e-300)
-
-
 def shock_radius(rc, mean, rho0=1.0):
-    """Shock position: where the binned profile falls, outside its peak, to halfway between
-    the peak and the background (a smoothed jump is centred on the true discontinuity)."""
+    """R_half: where the binned profile falls, outside its peak, to halfway between the peak
+    and the background. For a smoothed step this is the discontinuity; for the thin Sedov
+    shell it lies outside it (module docstring)."""
     k = int(np.argmax(mean))
     half = rho0 + 0.5 * (mean[k] - rho0)
     for j in range(k, len(mean) - 1):
@@ -78,10 +73,6 @@ def run(estimator, n, times, seed=1, out=None):
         sim.run(t)
         rc, mean, _ = radial_profile(sim)
         Rs = shock_radius(rc, mean)
-        # the same half-maximum criterion on the radial velocity (background 0): the velocity
-        # rises gently behind the shock (v ~ r), so kernel smoothing shifts it less than the
-        # steep density shell
-        Rv = shock_radius(rc, radial_profile(sim, field=radial_velocity(sim))[1], 0.0)
         R_exact = float(sedov.shock_radius(t, q["ic"]["energy"], q["ic"]["density"], sim.gamma))
         p = sim.particles
         RK = sedov.kinetic_radius(p.pos, p.vel, p.mass, 0.5 * sim.box, sim.box, sim.gamma)
@@ -91,7 +82,7 @@ def run(estimator, n, times, seed=1, out=None):
         rows.append({"t": t, "R_kinetic": RK, "R_kinetic_rel_error": RK / R_exact - 1,
                      "R_shock": float(Rs), "R_exact": R_exact,
                      "R_rel_error": float(Rs / R_exact - 1),
-                     "R_shock_velocity": float(Rv), "R_velocity_rel_error": float(Rv / R_exact - 1), "energy_error": float(sim.energy()["total"] / E0 - 1),
+                     "energy_error": float(sim.energy()["total"] / E0 - 1),
                      "peak_density": float(mean.max()), "steps": sim.step_count,
                      "wall_s": time.time() - t0})
         profiles.append((t, rc, mean))
