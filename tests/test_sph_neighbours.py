@@ -66,13 +66,14 @@ def test_estimate_neighbours_are_the_support_lists():
 
 
 @pytest.mark.parametrize("box", [1.0, None])
-def test_lists_emitted_by_the_h_solve_match_the_tree_walk(box):
+@pytest.mark.parametrize("ndim", [2, 3])
+def test_lists_emitted_by_the_h_solve_match_the_tree_walk(box, ndim):
     """The gather lists come out of the h solve and the pairs are derived from them; both must
     equal the separate tree walks (sph.neighbours, sph.pairs) entry for entry, including
     particles whose first search radius was too short (guess 0.6 h: solved on their own)."""
     rng = np.random.default_rng(5)
     n = 1500
-    x = rng.random((n, 3))
+    x = rng.random((n, ndim))
     x[:300] = 0.45 + 0.1 * x[:300]                 # a clump: h varies by ~3x
     m = rng.uniform(0.5, 2.0, n)
     h0 = sph.estimate(x, m, box=box).h
