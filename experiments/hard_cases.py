@@ -99,6 +99,7 @@ from hydro.forces import pressure_acceleration  # noqa: E402
 from hydro.ic import glass, sedov_blast  # noqa: E402
 from hydro.particles import Particles  # noqa: E402
 from hydro.simulation import Simulation, SimulationError  # noqa: E402
+from plotting import save_figure  # noqa: E402
 
 GAMMA = 5.0 / 3.0
 CASES = ("blob", "glass", "noh", "flips", "e0")
@@ -251,9 +252,7 @@ def plot_blob(res, out, side):
     ax2.set_xlabel("t")
     ax2.set_title("blob second moment")
     ax2.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "blob.png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, out / "blob.png")
 
 
 # --------------------------------------------------------------------------------- (b) glass
@@ -316,9 +315,7 @@ def case_glass(cfg, estimators, out):
     axes[1].set_xlabel("step")
     axes[1].legend(fontsize=8)
     fig.suptitle("Stationary glass: density and velocity noise")
-    fig.tight_layout()
-    fig.savefig(out / "glass.png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, out / "glass.png")
     return res
 
 
@@ -430,9 +427,7 @@ def case_noh(cfg, estimators, out):
         ax.set_xlim(0.5 - 3 * xs, 0.5 + 3 * xs)
     axes[0].legend(markerscale=6)
     fig.suptitle(f"Planar Noh, Mach {mach:g}, gamma 5/3")
-    fig.tight_layout()
-    fig.savefig(out / "noh.png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, out / "noh.png")
     return res
 
 
@@ -494,9 +489,7 @@ def case_flips(cfg, estimators, out):
         ax.set_title(f"{setup} (n = {rr[0]['n'] if rr else '?'})")
         ax.legend(fontsize=8)
     fig.suptitle("Energy error against step size: DTFE tessellation flips")
-    fig.tight_layout()
-    fig.savefig(out / "flips.png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, out / "flips.png")
     return {"runs": runs}
 
 
@@ -535,9 +528,7 @@ def case_e0(cfg, estimators, out):
     ax.set_ylabel("particles")
     ax.set_title("Equal pressure: acceleration = discretisation (E0) error")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "e0.png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, out / "e0.png")
     return res
 
 

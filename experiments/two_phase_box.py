@@ -54,6 +54,7 @@ from hydro import scene as S  # noqa: E402
 from hydro import units as U  # noqa: E402
 from hydro.run import Runner  # noqa: E402
 from hydro.snapshot import Snapshot  # noqa: E402
+from plotting import save_figure  # noqa: E402
 
 T_COLD, T_WARM = 300.0, 5000.0
 EPOCHS = (5.0, 10.0, 15.0, 20.0)   # Myr
@@ -174,9 +175,7 @@ def _save_line_plot(fig, ax, xlabel, ylabel, path):
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_fractions(runs, path):
@@ -210,9 +209,7 @@ def plot_phase(runs, model, path):
             if c == 0:
                 ax.set_ylabel("log T [K]")
     axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def _slice(est, s, res=300):
@@ -250,9 +247,7 @@ def plot_slices(runs, path, epochs=(15.0, 20.0)):
             ax.set_xlabel("x [pc]")
             ax.set_ylabel("y [pc]")
             fig.colorbar(im, ax=ax, label="log n_H [cm^-3]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def plot_pdf(runs, path):
@@ -287,9 +282,7 @@ def plot_field_length(runs, model, path, t=15.0):
                      fontsize=9)
         ax.legend(fontsize=7)
     axes[0, 0].set_ylabel(r"log $\lambda_F$ / resolution")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def export_mesh(series, out: Path):

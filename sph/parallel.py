@@ -44,11 +44,7 @@ def run(kernel, n_items: int, *args, n_threads: int | None = None,
         return [kernel(0, n_items, *args)]
     n_chunks = max(1, min(n_items, chunks if chunks is not None else t * _CHUNKS_PER_THREAD))
     edges = [(k * n_items) // n_chunks for k in range(n_chunks + 1)]
-    if t == 1:
-        return [kernel(a, b, *args) for a, b in zip(edges[:-1], edges[1:])]
-    pool = _pool(t)
-    return [f.result() for f in [pool.submit(kernel, a, b, *args)
-                                 for a, b in zip(edges[:-1], edges[1:])]]
+    return each(kernel, [(a, b, *args) for a, b in zip(edges[:-1], edges[1:])], t)
 
 
 def each(kernel, arg_tuples, n_threads: int | None = None) -> list:
