@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .schema import InputError
+
 
 def snapshot_mesh(path, backend="qhull"):
     """(time, Tessellation, point data) of a snapshot's gas particles, for mesh export.
@@ -20,8 +22,8 @@ def snapshot_mesh(path, backend="qhull"):
     snapshot's Density, InternalEnergy, Temperature and SmoothingLength where present.
     """
     from dtfe import Tessellation
-    from .snapshot import Snapshot
-    snap = Snapshot(path)
+    from .snapshot import open_snapshot
+    snap = open_snapshot(path)
     p = snap.particles()
     gas = p.gas
     tess = Tessellation(p.pos[gas], box=snap.box, backend=backend)
@@ -37,7 +39,10 @@ def snapshot_mesh(path, backend="qhull"):
 
 def _export_mesh(args) -> int:
     from dtfe import XdmfSeriesWriter, write_vtu
+    from .snapshot import open_snapshot
     out = args.out
+    for path in args.snapshot:          # every input is readable before anything is written
+        open_snapshot(path)
     if out.endswith(".xdmf"):
         with XdmfSeriesWriter(out) as w:
             for path in args.snapshot:
@@ -47,10 +52,10 @@ def _export_mesh(args) -> int:
         print(f"wrote {out} (+ {out[:-5]}.h5): {len(args.snapshot)} steps")
         return 0
     if not out.endswith(".vtu"):
-        raise SystemExit(f"export-mesh: OUT must end in .vtu (one snapshot) or .xdmf (a series); "
-                         f"got {out!r}")
+        raise InputError(f"export-mesh: OUT must end in .vtu (one snapshot) or .xdmf (a "
+                         f"series); got {out!r}")
     if len(args.snapshot) != 1:
-        raise SystemExit(f"export-mesh: {len(args.snapshot)} snapshots given for one .vtu; "
+        raise InputError(f"export-mesh: {len(args.snapshot)} snapshots given for one .vtu; "
                          "name an OUT.xdmf to write them as a time series")
     t, tess, point = snapshot_mesh(args.snapshot[0], args.backend)
     out = write_vtu(out, tess, point_data=point)
@@ -82,9 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def _dispatch(parser, args) -> int:
     if args.command is None:
         parser.print_help()
         return 2
@@ -94,6 +97,25 @@ def main(argv=None) -> int:
     if args.command == "export-mesh":
         return _export_mesh(args)
     return args.func(args)
+
+
+def main(argv=None) -> int:
+    """Entry point of ``hydro``. Expected errors (bad scenes, keys, values, files, run
+    folders: hydro.schema.InputError) print one line ``hydro: error: ...`` and return 2; a
+    run that cannot continue (hydro.simulation.SimulationError) prints one line and returns
+    1; anything else is a bug and keeps its traceback."""
+    from .schema import InputError
+    from .simulation import SimulationError
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return _dispatch(parser, args)
+    except InputError as e:
+        print(f"hydro: error: {e}", file=sys.stderr)
+        return 2
+    except SimulationError as e:
+        print(f"hydro: error: the run stopped: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

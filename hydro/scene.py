@@ -21,6 +21,7 @@ parameters (all defaults filled in) are what the run writes next to its outputs.
 from __future__ import annotations
 
 import copy
+import os
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -28,30 +29,67 @@ from pathlib import Path
 import numpy as np
 
 from . import units as U
+from .schema import InputError, Key, check_names, choice, non_negative, positive, show
 
+_n = "(the seed's N_nb of eq. 2.6; > 32/3, the particle's own term)"
 SECTIONS = {
-    "scene": {"name": ("str", "unnamed"), "description": ("str", "")},
-    "domain": {"box": ("box", 1.0), "periodic": ("bool", True)},
-    "units": {"system": ("str", "none")},
-    "ic": {"kind": ("str", "glass"), "n": ("int", 4096), "seed": ("int", 0)},
-    "hydro": {"estimator": ("str", "sph"), "n_neighbours": ("float", 50.0),
-              "rho_floor": ("quantity:density", 0.0), "backend": ("str", "qhull"),
-              "gamma": ("float", 5.0 / 3.0), "alpha": ("float", 0.5), "beta": ("float", 1.0),
-              "eta": ("float", 0.1), "viscosity": ("bool", True), "courant": ("float", 0.3),
-              "acc_factor": ("float", 0.25), "dt_min": ("quantity:time", 0.0)},
-    "run": {"t_end": ("quantity:time", 1.0), "snapshot_every": ("quantity:time", None),
-            "seed": ("int", 0), "output": ("str", "runs/{name}-{estimator}"),
-            "log_every": ("int", 10), "max_steps": ("int", None)},
+    "scene": {"name": Key("str", "unnamed", "name of the scene (used in run.output)"),
+              "description": Key("text", "", "one line shown by 'hydro scenes'")},
+    "domain": {"box": positive("box", 1.0, "side length(s) of the box [length]"),
+               "periodic": Key("bool", True, "periodic box (false: open domain)")},
+    "units": {"system": choice(sorted(U.SYSTEMS), "none",
+                               "'code' = kpc, Msun, km/s; 'none' = dimensionless")},
+    "ic": {"kind": Key("choice", "glass", "initial condition", choices=("glass", "sedov", "sod")),
+           "n": Key("int", 4096, "number of gas particles", lo=4),
+           "seed": non_negative("int", 0, "random seed of the initial condition")},
+    "hydro": {"estimator": choice(("sph", "dtfe"), "sph", "density estimator"),
+              "n_neighbours": Key("float", 50.0, f"SPH neighbour number {_n}", lo=32 / 3,
+                                  lo_open=True),
+              "rho_floor": non_negative("quantity:density", 0.0,
+                                        "SPH density floor rho_tilde of eq. 2.6 [density]"),
+              "backend": choice(("qhull", "cgal"), "qhull", "DTFE tessellation backend"),
+              "gamma": Key("float", 5.0 / 3.0, "adiabatic index", lo=1.0, lo_open=True),
+              "alpha": non_negative("float", 0.5, "artificial viscosity alpha (eq. 3.4)"),
+              "beta": non_negative("float", 1.0, "artificial viscosity beta (eq. 3.4)"),
+              "eta": positive("float", 0.1, "viscosity softening eta (eq. 3.4)"),
+              "viscosity": Key("bool", True, "artificial viscosity on"),
+              "courant": Key("float", 0.3, "Courant factor C_cfl", lo=0.0, lo_open=True, hi=1.0),
+              "acc_factor": positive("float", 0.25, "acceleration step factor C_acc"),
+              "dt_min": non_negative("quantity:time", 0.0,
+                                     "smallest allowed step: a run stops below it [time]")},
+    "run": {"t_end": positive("quantity:time", 1.0, "end time [time]"),
+            "snapshot_every": positive("quantity:time", None, "snapshot interval [time]",
+                                       optional=True),
+            "seed": non_negative("int", 0, "seed of the run's random generator"),
+            "output": Key("str", "runs/{name}-{estimator}", "output folder"),
+            "log_every": Key("int", 10, "steps between progress lines", lo=1),
+            "max_steps": Key("int", None, "stop (with a snapshot) after this many steps",
+                             lo=1, optional=True)},
 }
 
+#: written by ``hydro run`` into params.toml (the run's identity); ignored when read as a scene
+RUN_INFO = "run_info"
+
 IC_KEYS = {
-    "glass": {"density": ("quantity:density", 1.0), "temperature": ("quantity:temperature", None),
-              "pressure": ("quantity:pressure", None), "glass_estimator": ("str", "sph")},
-    "sod": {"length": ("quantity:length", 2.0), "width": ("quantity:length", 0.125),
-            "rho_left": ("float", 1.0), "p_left": ("float", 1.0), "rho_right": ("float", 0.25),
-            "p_right": ("float", 0.1795)},
-    "sedov": {"energy": ("quantity:energy", 1.0), "density": ("quantity:density", 1.0),
-              "n_inject": ("int", None), "u_background": ("quantity:specific_energy", 1e-6)},
+    "glass": {"density": positive("quantity:density", 1.0,
+                                  "mass density, or a number density of H nuclei ('0.3 cm^-3')"),
+              "temperature": positive("quantity:temperature", None, "temperature [K]",
+                                      optional=True),
+              "pressure": positive("quantity:pressure", None, "pressure (instead of a "
+                                   "temperature)", optional=True),
+              "glass_estimator": choice(("sph", "dtfe"), "sph", "density the glass is relaxed with")},
+    "sod": {"length": positive("quantity:length", 2.0, "tube length [length]"),
+            "width": positive("quantity:length", 0.125, "tube width [length]"),
+            "rho_left": positive("float", 1.0, "left density"),
+            "p_left": positive("float", 1.0, "left pressure"),
+            "rho_right": positive("float", 0.25, "right density"),
+            "p_right": positive("float", 0.1795, "right pressure")},
+    "sedov": {"energy": positive("quantity:energy", 1.0, "blast energy [energy]"),
+              "density": positive("quantity:density", 1.0, "background density"),
+              "n_inject": Key("int", None, "particles that receive the energy (default 1 for "
+                              "SPH, 8 for DTFE)", lo=1, optional=True),
+              "u_background": positive("quantity:specific_energy", 1e-6,
+                                       "background specific energy")},
 }
 
 
@@ -62,114 +100,198 @@ def shipped_scenes() -> dict[str, Path]:
 
 
 def _parse_override(text: str):
-    if "=" not in text:
-        raise ValueError(f"--set expects section.key=value; got {text!r}")
+    if "=" not in text or not text.split("=", 1)[0].strip():
+        raise InputError(f"--set {text!r}: expected section.key=value, e.g. --set ic.n=2000")
     key, value = text.split("=", 1)
     try:
         v = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
         v = value.strip()
-    return key.strip().split("."), v
+    keys = [k.strip() for k in key.strip().split(".")]
+    if len(keys) < 2 or not all(keys):
+        raise InputError(f"--set {text!r}: expected section.key=value (e.g. run.t_end='5 Myr' "
+                         "or effects.cooling.G0=10)")
+    return keys, v
+
+
+def scene_path(scene) -> Path:
+    """The TOML file of a scene argument: a path if it ends in .toml or contains a path
+    separator, else a shipped scene's name."""
+    text = str(scene)
+    shipped = shipped_scenes()
+    if text.endswith(".toml") or "/" in text or (os.sep in text):
+        path = Path(text)
+        if not path.is_file():
+            hint = f" (did you mean the shipped scene {path.stem!r}?)" if path.stem in shipped else ""
+            raise InputError(f"no scene file {text!r}{hint}; shipped scenes: "
+                             f"{', '.join(sorted(shipped))}")
+        return path
+    if text not in shipped:
+        local = " (for a file here, write ./" + text + ")" if Path(text).is_file() else ""
+        raise InputError(f"no shipped scene {text!r}{local}; shipped scenes: "
+                         f"{', '.join(sorted(shipped))} (or give a path to a .toml file)")
+    if Path(text).is_file():
+        raise InputError(f"{text!r} is both a shipped scene and a file in this folder: write "
+                         f"./{text} for the file, or rename it")
+    return shipped[text]
 
 
 def load(scene, overrides=()) -> dict:
     """Read a scene (shipped name or path), apply ``section.key=value`` overrides, validate
     and resolve it. Returns the resolved parameter dict (plain TOML types)."""
-    path = Path(scene)
-    shipped = shipped_scenes()
-    if not path.exists():
-        if str(scene) not in shipped:
-            raise ValueError(f"no scene {scene!r}: not a file and not a shipped scene; shipped "
-                             f"scenes: {sorted(shipped)}")
-        path = shipped[str(scene)]
-    with open(path, "rb") as fh:
-        raw = tomllib.load(fh)
+    path = scene_path(scene)
+    try:
+        with open(path, "rb") as fh:
+            raw = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"{path}: not valid TOML: {e}; fix the file's syntax") from None
+    except OSError as e:
+        raise InputError(f"cannot read scene {path}: {e.strerror}") from None
     raw = copy.deepcopy(raw)
+    raw.pop(RUN_INFO, None)
+    set_keys = set()
     for text in overrides:
         keys, value = _parse_override(text)
         d = raw
         for k in keys[:-1]:
-            d = d.setdefault(k, {})
+            if not isinstance(d.setdefault(k, {}), dict):
+                raise InputError(f"--set {text}: {'.'.join(keys[:keys.index(k) + 1])} is a value,"
+                                 " not a table")
+            d = d[k]
         d[keys[-1]] = value
-    return resolve(raw, source=str(path))
+        set_keys.add(tuple(keys))
+    return resolve(raw, source=str(path), overridden=set_keys)
 
 
-def _check_keys(section, given: dict, allowed: dict):
-    unknown = sorted(set(given) - set(allowed))
-    if unknown:
-        raise ValueError(f"unknown key(s) {unknown} in [{section}]; valid keys: {sorted(allowed)}")
+def _where(source, overridden, *keys):
+    if tuple(keys) in overridden:
+        return "--set " + ".".join(keys)
+    sec, key = ".".join(keys[:-1]), keys[-1]
+    return f"{source}: [{sec}] {key}"
 
 
-def resolve(raw: dict, source="<scene>") -> dict:
-    """Validate a raw scene dict and fill in defaults (see module docstring)."""
+def _names_where(source, overridden, *table):
+    """Source text for an unknown name in ``table``: the --set that brought it, or the file."""
+    def where(name):
+        for keys in overridden:
+            if keys[:len(table) + 1] == (*table, name):
+                return "--set " + ".".join(keys)
+        return f"{source}: [{'.'.join(table)}]" if table else source
+    return where
+
+
+def _table(value, source, overridden, *keys):
+    if not isinstance(value, dict):
+        where = _where(source, overridden, *keys)
+        raise InputError(f"{where} = {show(value)}: [{'.'.join(keys)}] must be a table of keys, "
+                         f"e.g. --set {'.'.join(keys)}.KEY=VALUE")
+    return value
+
+
+def section_schema(sec: str, kind: str | None = None) -> dict:
+    """The keys of a scene section; [ic] adds the keys of its kind."""
+    schema = dict(SECTIONS[sec])
+    if sec == "ic":
+        schema.update(IC_KEYS[kind or "glass"])
+    return schema
+
+
+def resolve(raw: dict, source="<scene>", overridden=frozenset()) -> dict:
+    """Validate a raw scene dict and fill in defaults (see module docstring).
+
+    Every key is checked against the schema (type, sign, range, finiteness, unit) and the
+    keys are checked against each other; any problem raises InputError before anything is
+    built.
+    """
     from .effects import REGISTRY
-    allowed = set(SECTIONS) | {"effects"}
-    unknown = sorted(set(raw) - allowed)
-    if unknown:
-        raise ValueError(f"unknown section(s) {unknown} in {source}; valid sections: "
-                         f"{sorted(allowed)}")
+    raw = {k: v for k, v in raw.items() if k != RUN_INFO}
+    check_names(raw, set(SECTIONS) | {"effects"}, "section", _names_where(source, overridden))
+    system_name = _table(raw.get("units", {}), source, overridden, "units").get("system", "none")
+    SECTIONS["units"]["system"].check(system_name, U.NONE, _where(source, overridden, "units",
+                                                                    "system"))
+    system = U.get_system(system_name)
     out = {}
-    for sec, schema in SECTIONS.items():
-        given = raw.get(sec, {})
-        if not isinstance(given, dict):
-            raise ValueError(f"[{sec}] must be a table")
-        schema = dict(schema)
+    for sec in SECTIONS:
+        given = _table(raw.get(sec, {}), source, overridden, sec)
+        kind = None
         if sec == "ic":
-            kind = given.get("kind", schema["kind"][1])
-            if kind not in IC_KEYS:
-                raise ValueError(f"unknown initial condition kind {kind!r}; valid kinds: "
-                                 f"{sorted(IC_KEYS)}")
-            schema.update(IC_KEYS[kind])
-        _check_keys(sec, given, schema)
-        out[sec] = {k: given.get(k, default) for k, (_, default) in schema.items()}
-    effects = raw.get("effects", {})
+            kind = given.get("kind", "glass")
+            SECTIONS["ic"]["kind"].check(kind, system, _where(source, overridden, "ic", "kind"))
+        schema = section_schema(sec, kind)
+        check_names(given, schema, "key", _names_where(source, overridden, sec))
+        out[sec] = {}
+        for k, key in schema.items():
+            v = given.get(k, key.default)
+            key.check(v, system, _where(source, overridden, sec, k))
+            out[sec][k] = v
+    effects = _table(raw.get("effects", {}), source, overridden, "effects")
+    check_names(effects, REGISTRY, "effect", _names_where(source, overridden, "effects"))
     out["effects"] = {}
     for name, params in effects.items():
-        if name not in REGISTRY:
-            raise ValueError(f"unknown effect {name!r} in {source}; valid effects: {sorted(REGISTRY)}")
-        cls = REGISTRY[name]
-        _check_keys(f"effects.{name}", params, cls.defaults)
-        out["effects"][name] = {**cls.defaults, **params}
-    if out["units"]["system"] not in U.SYSTEMS:
-        raise ValueError(f"unknown unit system {out['units']['system']!r}; valid: {sorted(U.SYSTEMS)}")
-    if out["hydro"]["estimator"] not in ("sph", "dtfe"):
-        raise ValueError(f"unknown estimator {out['hydro']['estimator']!r}; valid names: ['dtfe', 'sph']")
+        _table(params, source, overridden, "effects", name)
+        schema = REGISTRY[name].schema
+        check_names(params, schema, "key", _names_where(source, overridden, "effects", name))
+        out["effects"][name] = {}
+        for k, key in schema.items():
+            v = params.get(k, key.default)
+            key.check(v, system, _where(source, overridden, "effects", name, k))
+            out["effects"][name][k] = v
     out["run"]["output"] = out["run"]["output"].format(name=out["scene"]["name"],
                                                       estimator=out["hydro"]["estimator"])
-    # parse every quantity now so that errors appear before the run starts
-    quantities(out)
+    _check_together(out, source, overridden)
     return out
 
 
-def _q(value, kind, system, sec, key):
-    if value is None:
-        return None
-    try:
-        if kind == "box":
-            vals = value if isinstance(value, list) else [value]
-            return np.array([U.parse_quantity(v, "length", system) for v in vals])
-        if kind.startswith("quantity:"):
-            dim = kind.split(":", 1)[1]
-            if dim == "density" and isinstance(value, str):
-                try:
-                    return U.parse_quantity(value, "density", system)
-                except ValueError:
-                    # a number density: hydrogen nuclei per cm^3 (NONE's length unit is 1 cm)
-                    return ("n_H", U.parse_quantity(value, "number_density", U.NONE))
-            return U.parse_quantity(value, dim, system)
-        if kind == "int":
-            if isinstance(value, bool) or int(value) != value:
-                raise ValueError(f"expected an integer, got {value!r}")
-            return int(value)
-        if kind == "float":
-            return float(value)
-        if kind == "bool":
-            if not isinstance(value, bool):
-                raise ValueError(f"expected true or false, got {value!r}")
-            return value
-        return value
-    except ValueError as e:
-        raise ValueError(f"[{sec}] {key}: {e}") from None
+def _check_together(r: dict, source, overridden) -> None:
+    """Checks between keys (each key alone has passed its own)."""
+    from .effects import REGISTRY
+    w = lambda *k: _where(source, overridden, *k)      # noqa: E731
+    q = quantities(r)
+    ic, hyd = q["ic"], q["hydro"]
+    box = np.asarray(q["domain"]["box"], float)
+    if ic["kind"] in ("glass", "sedov"):
+        reps = box / box.min()
+        if not np.allclose(reps, np.rint(reps), rtol=1e-9):
+            raise InputError(f"{w('domain', 'box')} = {show(r['domain']['box'])}: a glass box "
+                             "needs sides that are integer multiples of the shortest side")
+        copies = int(np.prod(np.rint(reps)))
+        if ic["n"] % copies:
+            raise InputError(f"{w('ic', 'n')} = {ic['n']}: not divisible by the {copies} cubic "
+                             f"glass copies of the box {show(r['domain']['box'])}; use a multiple")
+    if ic["kind"] == "sod":
+        ratio = ic["length"] / ic["width"]
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) % 2 or round(ratio) < 2:
+            raise InputError(f"{w('ic', 'length')} = {show(r['ic']['length'])}: the tube length "
+                             f"must be an even multiple of the width {show(r['ic']['width'])}")
+    if ic["kind"] == "sedov" and ic["n_inject"] is not None and ic["n_inject"] > ic["n"]:
+        raise InputError(f"{w('ic', 'n_inject')} = {ic['n_inject']}: more than the "
+                         f"{ic['n']} particles; choose n_inject <= ic.n")
+    if hyd["estimator"] == "sph" and hyd["n_neighbours"] >= ic["n"]:
+        raise InputError(f"{w('hydro', 'n_neighbours')} = {show(r['hydro']['n_neighbours'])}: "
+                         f"not fewer than the {ic['n']} particles; lower it or raise ic.n")
+    if hyd["dt_min"] >= q["run"]["t_end"]:
+        raise InputError(f"{w('hydro', 'dt_min')} = {show(r['hydro']['dt_min'])}: not below "
+                         f"run.t_end = {show(r['run']['t_end'])}; lower dt_min")
+    physical = r["units"]["system"] != "none"
+    if ic["kind"] == "glass":
+        if ic["temperature"] is None and ic["pressure"] is None:
+            raise InputError(f"{source}: [ic] kind = 'glass' needs a temperature or a pressure;"
+                             " set one of them")
+        if ic["temperature"] is not None and ic["pressure"] is not None:
+            raise InputError(f"{source}: [ic] gives both a temperature and a pressure; keep one")
+        if ic["temperature"] is not None and not physical:
+            raise InputError(f"{w('ic', 'temperature')} = {show(r['ic']['temperature'])}: a "
+                             "temperature needs physical units ([units] system = 'code'); give "
+                             "a dimensionless pressure instead")
+    for k in ("density", "rho_floor"):
+        sec = "ic" if k == "density" else "hydro"
+        val = q[sec].get(k)
+        if isinstance(val, tuple) and not physical:
+            raise InputError(f"{w(sec, k)} = {show(r[sec][k])}: a number density needs "
+                             "physical units ([units] system = 'code'); give a dimensionless "
+                             "density")
+    for name, params in r["effects"].items():
+        REGISTRY[name].check_scene(params, r, lambda k, n=name: w("effects", n, k))
 
 
 def quantities(resolved: dict) -> dict:
@@ -177,14 +299,18 @@ def quantities(resolved: dict) -> dict:
 
     A density given as a number density comes back as ("n_H", value in cm^-3); see ``build``.
     """
+    from .effects import REGISTRY
     system = U.get_system(resolved["units"]["system"])
     out = {}
     for sec in SECTIONS:
-        schema = dict(SECTIONS[sec])
-        if sec == "ic":
-            schema.update(IC_KEYS[resolved["ic"]["kind"]])
-        out[sec] = {k: _q(resolved[sec][k], schema[k][0], system, sec, k) for k in schema}
-    out["effects"] = copy.deepcopy(resolved["effects"])
+        schema = section_schema(sec, resolved["ic"]["kind"])
+        out[sec] = {k: key.check(resolved[sec][k], system, f"[{sec}] {k}")
+                    for k, key in schema.items()}
+    box = np.asarray(out["domain"]["box"], dtype=float)
+    out["domain"]["box"] = box
+    out["effects"] = {name: {k: REGISTRY[name].schema[k].check(v, system, f"[effects.{name}] {k}")
+                             for k, v in p.items()}
+                      for name, p in resolved["effects"].items()}
     return out
 
 
@@ -223,26 +349,28 @@ def thermal_model(q):
     return ThermalModel("D")
 
 
-def _density(q, system):
-    """Mass density in code units from the scene value (mass density or ("n_H", cm^-3))."""
-    d = q["ic"]["density"]
-    if isinstance(d, tuple):
-        if system.name == "none":
-            raise ValueError("[ic] density is a number density (cm^-3) but [units] system is "
-                             "'none': give a dimensionless density or use system = 'code'")
-        rho_cgs = float(thermal_model(q).mass_density(d[1]))
-        return system.from_cgs(rho_cgs, "density"), d[1]
-    return d, None
+def _mass_density(value, q, system):
+    """Mass density in code units from a scene value (mass density or ("n_H", cm^-3));
+    returns (rho, n_H or None)."""
+    if isinstance(value, tuple):
+        rho_cgs = float(thermal_model(q).mass_density(value[1]))
+        return system.from_cgs(rho_cgs, "density"), value[1]
+    return value, None
 
 
 def build(resolved: dict):
-    """A ready-to-run hydro.Simulation for a resolved scene."""
+    """A ready-to-run hydro.Simulation for a resolved scene.
+
+    Where the scene asks for an energy (a glass at a temperature, the Sedov blast energy),
+    the specific energies are converted to entropies with the estimator's own density at
+    t = 0 (not the nominal one), so the run starts with the energy the scene asks for.
+    """
     from . import ic as IC
     from .effects import make_effect
     from .forces import Viscosity
     from .particles import Particles
     from .simulation import Simulation
-    from .thermo import entropy_from_pressure, entropy_from_energy
+    from .thermo import entropy_from_pressure, specific_energy
     q = quantities(resolved)
     system = U.get_system(q["units"]["system"])
     h = q["hydro"]
@@ -251,14 +379,12 @@ def build(resolved: dict):
     icq = q["ic"]
     kind = icq["kind"]
     gamma = h["gamma"]
+    u0 = None                       # specific energies the run must start with
     if kind == "glass":
         x = IC.glass(icq["n"], box, seed=icq["seed"], estimator=icq["glass_estimator"])
-        rho, n_H = _density(q, system)
+        rho, n_H = _mass_density(icq["density"], q, system)
         mass = rho * np.prod(box) / icq["n"]
         if icq["temperature"] is not None:
-            if system.name == "none":
-                raise ValueError("[ic] temperature needs physical units ([units] system = 'code');"
-                                 " give a dimensionless pressure instead")
             c = q["effects"].get("cooling")
             if c and c.get("model", "D") != "none":
                 # mu follows the cooling model's ionization balance at (n_H, T)
@@ -272,11 +398,10 @@ def build(resolved: dict):
                 k = composition_constants("solar")
                 mu = (k["mass_HHe"] + k["mass_metals"]) / (1 + k["y_He"] + k["metals"])
                 u_cgs = float(U.temperature_to_specific_energy(icq["temperature"], mu))
-            A = entropy_from_energy(system.from_cgs(u_cgs, "specific_energy"), rho, gamma)
-        elif icq["pressure"] is not None:
-            A = entropy_from_pressure(icq["pressure"], rho, gamma)
+            u0 = np.full(icq["n"], system.from_cgs(u_cgs, "specific_energy"))
+            A = np.ones(icq["n"])               # replaced from u0 by the Simulation
         else:
-            raise ValueError("[ic] kind = 'glass' needs a temperature or a pressure")
+            A = entropy_from_pressure(icq["pressure"], rho, gamma)
         particles = Particles(x, 0.0, mass, A)
     elif kind == "sod":
         ncubes = int(round(icq["length"] / icq["width"]))
@@ -288,14 +413,18 @@ def build(resolved: dict):
         n_inject = icq["n_inject"] or (1 if h["estimator"] == "sph" else 8)
         particles, box = IC.sedov_blast(icq["n"], icq["energy"], icq["density"], box, gamma,
                                         icq["seed"], icq["u_background"], n_inject)
+        # the IC's entropies encode u at the nominal density: keep u, not A
+        u0 = specific_energy(particles.entropy, icq["density"], gamma)
     else:  # pragma: no cover - resolve() refuses unknown kinds
         raise ValueError(kind)
-    est_params = ({"n_neighbours": h["n_neighbours"], "rho_floor": h["rho_floor"]}
+    rho_floor, _ = _mass_density(h["rho_floor"], q, system)
+    est_params = ({"n_neighbours": h["n_neighbours"], "rho_floor": rho_floor}
                   if h["estimator"] == "sph" else {"backend": h["backend"]})
     visc = Viscosity(h["alpha"], h["beta"], h["eta"]) if h["viscosity"] else None
     effects = [make_effect(name, p) for name, p in q["effects"].items()]
     sim = Simulation(particles, h["estimator"], box=box if q["domain"]["periodic"] else None,
                      gamma=gamma, viscosity=visc, effects=effects, units=system,
                      courant=h["courant"], acc_factor=h["acc_factor"], dt_min=h["dt_min"],
-                     seed=q["run"]["seed"], estimator_params=est_params)
+                     seed=q["run"]["seed"], estimator_params=est_params,
+                     u_initial=u0)
     return sim, q

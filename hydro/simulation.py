@@ -42,7 +42,7 @@ from .effects.base import Effect
 from .estimators import get_estimator
 from .forces import Viscosity, hydro_forces
 from .particles import GAS, Particles
-from .thermo import specific_energy
+from .thermo import entropy_from_energy, specific_energy
 from .units import NONE, UnitSystem
 
 
@@ -64,12 +64,15 @@ class Simulation:
     units : hydro.units.UnitSystem (default: dimensionless NONE).
     courant, acc_factor : step-size factors C_cfl and C_acc.
     seed : seed of the run's random generator (effects draw from ``sim.rng``).
+    u_initial : None, or (N,) specific internal energies the run starts with: the
+        entropies are then set from them with the estimator's density at t = 0,
+        A = (gamma - 1) u / rho^(gamma - 1), so the thermal energy is exactly sum m u.
     """
 
     def __init__(self, particles: Particles, estimator="sph", box=None, gamma=5.0 / 3.0,
                  viscosity: Viscosity | None = Viscosity(), effects=(), units: UnitSystem = NONE,
                  courant=0.3, acc_factor=0.25, dt_min=0.0, dt_max=np.inf, seed=0,
-                 estimator_params=None, flip_correction=None):
+                 estimator_params=None, flip_correction=None, u_initial=None):
         if not isinstance(particles, Particles):
             raise ValueError("particles must be a hydro.particles.Particles instance")
         self.particles = particles
@@ -109,6 +112,12 @@ class Simulation:
         self.timing = {"density": 0.0, "neighbours": 0.0, "jacobian": 0.0, "forces": 0.0,
                        "effects": 0.0, "integrate": 0.0}
         self._hooks = {h: [e for e in self.effects if e.implements(h)] for h in Effect.HOOKS}
+        if u_initial is not None:
+            u = np.broadcast_to(np.asarray(u_initial, dtype=np.float64), (particles.n,))
+            if not (np.isfinite(u) & (u > 0)).all():
+                raise ValueError("u_initial must be finite and positive for every particle")
+            self._density()
+            particles.entropy[:] = entropy_from_energy(u, self.dens.rho, self.gamma)
         for e in self._hooks["setup"]:
             e.setup(self)
 

@@ -34,7 +34,7 @@ from . import __version__
 from .particles import GAS, PRESSURE, STAR, Particles
 from .units import UnitSystem
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2       # 2: /State RunId (the run a snapshot belongs to)
 _PART_TYPE = {GAS: 0, STAR: 4, PRESSURE: 5}
 
 
@@ -191,6 +191,25 @@ class Snapshot:
                 if name == "Coordinates":
                     return pos
         raise KeyError(f"no gas field {name!r} in {self.path}")
+
+
+def open_snapshot(path) -> "Snapshot":
+    """A Snapshot, or hydro.schema.InputError (one line: the file and what is wrong with it)
+    for a missing, unreadable, non-HDF5, truncated or foreign file."""
+    from .schema import InputError
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"{path}: no such snapshot file" if not p.exists() else
+                         f"{path}: is a folder, not a snapshot file")
+    if not h5py.is_hdf5(p):
+        raise InputError(f"{path}: not an HDF5 file; give a snapshot_NNNN.hdf5 written by hydro run")
+    try:
+        return Snapshot(p)
+    except (OSError, KeyError) as e:
+        raise InputError(f"{path}: cannot be read as a snapshot ({str(e).splitlines()[0]}); the "
+                         "file may be truncated: use an earlier snapshot") from None
+    except ValueError as e:
+        raise InputError(str(e)) from None
 
 
 def load_yt(path):

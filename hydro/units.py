@@ -184,8 +184,10 @@ def parse_quantity(value, dimension: str, system: UnitSystem) -> float:
     want = DIMENSIONS[dimension]
     scale, dims = _parse_unit(unit)
     if dims != want:
-        raise ValueError(f"{value!r} has dimension {dims} (length, mass, time, temperature)"
-                         f" but a {dimension} {want} is expected here")
+        names = [k for k, v in DIMENSIONS.items() if v == dims and k != "rate"]
+        got = (f"a {names[0].replace('_', ' ')}" if names else
+               f"of dimension {dims} (length, mass, time, temperature)")
+        raise ValueError(f"{value!r} is {got}, not a {dimension.replace('_', ' ')}")
     cgs = number * scale
     if dimension == "temperature":
         return cgs

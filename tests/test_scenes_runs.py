@@ -35,17 +35,17 @@ def test_overrides_with_units_and_clear_errors():
     assert CODE.to_cgs(q["run"]["t_end"], "time") / MYR == pytest.approx(5.0)
     assert r["ic"]["n"] == 1000 and r["effects"]["cooling"]["G0"] == 10
     assert r["run"]["output"].endswith("dtfe")
-    with pytest.raises(ValueError, match="valid keys.*'t_end'"):
+    with pytest.raises(ValueError, match="valid keys.*t_end"):
         S.load("sod", ["run.t_edn=1.0"])
     with pytest.raises(ValueError, match="valid effects.*cooling"):
         S.load("sod", ["effects.cooolng.model='D'"])
     with pytest.raises(ValueError, match="valid sections"):
         S.load("sod", ["hydor.estimator='sph'"])
-    with pytest.raises(ValueError, match="time.*expected|dimension"):
+    with pytest.raises(ValueError, match="'3 kpc' is a length, not a time"):
         S.load("two-phase-box", ["run.t_end='3 kpc'"])
     with pytest.raises(ValueError, match="shipped scenes"):
         S.load("no-such-scene")
-    with pytest.raises(ValueError, match="valid names"):
+    with pytest.raises(ValueError, match="expected one of 'sph', 'dtfe'"):
         S.load("sod", ["hydro.estimator='voronoi'"])
 
 
@@ -102,6 +102,8 @@ def _final(tmp, overrides, stop_after=None):
     runner = Runner(r, out=tmp, quiet=True)
     if stop_after is not None:
         runner.run(max_steps=stop_after)        # stops with a snapshot, like STOP or Ctrl-C
+        # the stop is mid-run (else the resume below would test nothing)
+        assert runner.sim.t < 0.9 * runner.t_end
         runner2 = Runner(r, out=tmp, resume=True, quiet=True)
         runner2.run()
         return runner2.sim.particles
@@ -111,10 +113,10 @@ def _final(tmp, overrides, stop_after=None):
 
 @pytest.mark.parametrize("estimator", ["sph", "dtfe"])
 def test_restart_is_bit_for_bit(tmp_path, estimator):
-    ov = ["ic.n=400", "run.t_end='4 Myr'", "run.snapshot_every='10 Myr'",
+    ov = ["ic.n=400", "run.t_end='8 Myr'", "run.snapshot_every='10 Myr'",
           f"hydro.estimator='{estimator}'"]
     straight = _final(tmp_path / "straight", ov)
-    resumed = _final(tmp_path / "resumed", ov, stop_after=4)
+    resumed = _final(tmp_path / "resumed", ov, stop_after=2)
     for name in ("pos", "vel", "entropy", "mass", "ids"):
         assert np.array_equal(getattr(straight, name), getattr(resumed, name)), name
     assert np.array_equal(straight.fields["Temperature"], resumed.fields["Temperature"])

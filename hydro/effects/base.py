@@ -26,8 +26,21 @@ class Effect:
 
     #: name in the registry (scenes refer to effects by this name)
     name = "effect"
-    #: parameters and their defaults; unknown keys are refused with this list
+    #: parameters as hydro.schema.Key objects (type, default, range, doc): the one schema
+    #: that checks scenes, fills defaults and prints ``hydro run --help``
+    schema: dict = {}
+    #: parameter defaults, derived from ``schema``
     defaults: dict = {}
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        if "schema" in cls.__dict__:
+            cls.defaults = {k: key.default for k, key in cls.schema.items()}
+
+    @classmethod
+    def check_scene(cls, params: dict, resolved: dict, where) -> None:
+        """Checks of this effect's parameters against the rest of the scene, before anything
+        is built; ``where(key)`` names a key for the message. Raise hydro.schema.InputError."""
 
     def __init__(self, **params):
         unknown = sorted(set(params) - set(self.defaults))

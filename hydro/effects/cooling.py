@@ -16,15 +16,49 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..ism.abundances import ABUNDANCE_SETS
+from ..ism.model import MODELS, ZETA_CR_DEFAULT
+from ..schema import InputError, Key, choice, non_negative, positive, show
 from ..thermo import entropy_from_energy, specific_energy
 from .base import Effect
 
 
 class Cooling(Effect):
     name = "cooling"
-    defaults = {"model": "D", "G0": 1.7, "zeta_cr": 1.8e-17, "Z": 1.0, "abundances": "solar",
-                "x_e": None, "eps": None, "pe_cutoff": True, "cr_heating": True,
-                "timestep_fraction": None}
+    schema = {
+        "model": choice(MODELS + ("none",), "D", "thermal model of hydro.ism ('none': off)"),
+        "G0": non_negative("float", 1.7, "FUV field [Habing]"),
+        "zeta_cr": non_negative("float", ZETA_CR_DEFAULT, "cosmic-ray ionization rate [s^-1]"),
+        "Z": non_negative("float", 1.0, "metallicity [units of the abundance set]"),
+        "abundances": choice(tuple(ABUNDANCE_SETS), "solar", "abundance set"),
+        "x_e": Key("float", None, "fixed electron fraction (models A, B, dalgarno-mccray)",
+                   lo=0.0, lo_open=True, hi=1.2, optional=True),
+        "eps": Key("float", None, "photoelectric efficiency of dalgarno-mccray ('full': "
+                   "eq. 2.16)", lo=0.0, hi=1.0, choices=("full",), optional=True),
+        "pe_cutoff": Key("bool", True, "Fi's exp(-(T/2e4)^2) cutoff of the photoelectric "
+                         "heating"),
+        "cr_heating": Key("bool", True, "cosmic-ray heating (eq. 2.17)"),
+        "timestep_fraction": positive("float", None, "limit dt to this fraction of the "
+                                      "shortest cooling time", optional=True),
+    }
+
+    @classmethod
+    def check_scene(cls, params, resolved, where):
+        if params["model"] == "none":
+            return
+        if resolved["units"]["system"] == "none":
+            raise InputError(f"{where('model')} = {show(params['model'])}: the cooling effect "
+                             "needs physical units; set [units] system = 'code' (kpc, Msun, km/s)")
+        gamma = resolved["hydro"]["gamma"]
+        if abs(gamma - 5.0 / 3.0) > 1e-12:
+            raise InputError(f"{where('model')} = {show(params['model'])}: the ISM thermal "
+                             f"model assumes gamma = 5/3, the scene has hydro.gamma = "
+                             f"{show(gamma)}; remove hydro.gamma or the cooling effect")
+        from ..ism import ThermalModel
+        try:
+            ThermalModel(**{k: v for k, v in params.items() if k != "timestep_fraction"})
+        except ValueError as e:
+            raise InputError(f"{where('model')} = {show(params['model'])}: {e}") from None
 
     def setup(self, sim):
         from ..ism import ThermalModel
