@@ -81,7 +81,8 @@ class Simulation:
             np.asarray(box, dtype=np.float64), (particles.ndim,)).copy()
         if self.box is not None:
             if not (np.isfinite(self.box).all() and (self.box > 0).all()):
-                raise ValueError(f"box side lengths must be finite and positive; got {self.box}")
+                raise ValueError(f"box side lengths must be finite and positive; got "
+                                 f"{self.box.tolist()}")
             out = ((particles.pos < 0) | (particles.pos >= self.box)).any(axis=1)
             if out.any():
                 raise ValueError(f"{out.sum()} particles lie outside the periodic box [0, L) "

@@ -178,7 +178,7 @@ def _as_float_array(name, v, lo, lo_inclusive=True):
     a = np.asarray(v, dtype=float)
     ok = np.isfinite(a) & ((a >= lo) if lo_inclusive else (a > lo))
     if not ok.all():
-        bad = a[~ok].flat[0]
+        bad = float(a[~ok].flat[0])
         rel = ">=" if lo_inclusive else ">"
         raise ValueError(f"{name} = {bad!r} is invalid: it must be finite and {rel} {lo:g}")
     return a
