@@ -1,7 +1,9 @@
 """Particle state as a structure of arrays.
 
 Every particle has a position, velocity, mass, entropic function A (P = A rho^gamma, seed
-eq. 2.4-2.5), a kind and a unique id. Effects register extra per-particle fields by name
+eq. 2.4-2.5; used for gas only), a kind (gas, star, pressure particle, dark matter) and a
+unique id. The density estimators see the gas only; the other kinds are collisionless and feel
+only the accelerations of effects (gravity, static potentials). Effects register extra per-particle fields by name
 (``Particles.add_field``); they travel with the particles through snapshots and restarts.
 Units are those of the simulation's unit system (hydro.units).
 """
@@ -11,8 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-GAS, STAR, PRESSURE = 0, 1, 2
-KIND_NAMES = {GAS: "gas", STAR: "star", PRESSURE: "pressure particle"}
+GAS, STAR, PRESSURE, DARK = 0, 1, 2, 3
+KIND_NAMES = {GAS: "gas", STAR: "star", PRESSURE: "pressure particle", DARK: "dark matter"}
+#: GADGET/SWIFT particle type of each kind; also the order of the kinds in a simulation's
+#: arrays and in snapshots (so that a restart sees the particles in the same order)
+PART_TYPE = {GAS: 0, DARK: 1, STAR: 4, PRESSURE: 5}
 
 
 def _bad(mask):
@@ -27,7 +32,7 @@ class Particles:
     vel: np.ndarray               # (N, D) velocities
     mass: np.ndarray              # (N,) masses
     entropy: np.ndarray           # (N,) entropic function A = P / rho^gamma
-    kind: np.ndarray = None       # (N,) int8: GAS, STAR, PRESSURE
+    kind: np.ndarray = None       # (N,) int8: GAS, STAR, PRESSURE, DARK
     ids: np.ndarray = None        # (N,) int64 unique ids
     fields: dict = field(default_factory=dict)
 
@@ -84,6 +89,23 @@ class Particles:
         for name, arr in self.fields.items():
             if len(arr) != self.n:
                 raise ValueError(f"field {name!r} has {len(arr)} entries for {self.n} particles")
+
+    @property
+    def n_gas(self) -> int:
+        return int(np.count_nonzero(self.kind == GAS))
+
+    def gas_first(self) -> "Particles":
+        """These particles ordered by kind as in PART_TYPE (gas first, stable within each
+        kind); self if already so. The simulation keeps this order, so that gas quantities
+        are the views [:n_gas]."""
+        rank = np.zeros(int(self.kind.max(initial=0)) + 1, dtype=np.int64)
+        for k, t in PART_TYPE.items():
+            if k < rank.size:
+                rank[k] = t
+        order = np.argsort(rank[self.kind], kind="stable")
+        if (order == np.arange(self.n)).all():
+            return self
+        return self.select(order)
 
     def copy(self) -> "Particles":
         return Particles(self.pos.copy(), self.vel.copy(), self.mass.copy(), self.entropy.copy(),

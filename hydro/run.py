@@ -38,6 +38,7 @@ from .schema import InputError, show
 from .estimators.base import DensityResult
 from .forces import Forces
 from .snapshot import Snapshot, write_snapshot
+from .thermo import specific_energy
 from .units import MYR
 
 RUN_HELP = """\
@@ -259,17 +260,18 @@ class Runner:
         if sim.forces is None:
             sim.compute()
         p = sim.particles
+        ng = sim.n_gas
         gas_fields = {"Density": sim.dens.rho, "SmoothingLength": sim.dens.h,
-                      "InternalEnergy": p.entropy * sim.dens.rho ** (sim.gamma - 1) / (sim.gamma - 1),
-                      "Acceleration": sim.acc, "EntropyRate": sim.forces.dAdt,
-                      "SignalVelocity": sim.forces.vsig}
+                      "InternalEnergy": specific_energy(p.entropy[:ng], sim.dens.rho, sim.gamma),
+                      "EntropyRate": sim.forces.dAdt, "SignalVelocity": sim.forces.vsig}
         effects_state = {e.name: e.state() for e in sim.effects if hasattr(e, "state")}
         state = {"RunId": self.run_id, "Step": sim.step_count, "RNG": sim.rng.bit_generator.state,
                  "SnapshotIndex": self.snap_index, "NextSnapshot": self.next_snap,
                  "Effects": effects_state, "Simulation": sim.describe(),
                  "Timing": sim.timing}
         path = self.out / f"snapshot_{self.snap_index:04d}.hdf5"
-        write_snapshot(path, p, sim.t, sim.box, sim.units, gas_fields, self.params, state)
+        write_snapshot(path, p, sim.t, sim.box, sim.units, gas_fields, self.params, state,
+                       fields={"Acceleration": sim.acc})
         self.snap_index += 1
         self.last_snapshot_time = sim.t
         return path
@@ -281,7 +283,8 @@ class Runner:
             raise InputError(f"{path} cannot be read ({e}); delete it to resume from the "
                              "snapshot before it") from None
         sim = self.sim
-        p = snap.particles(field_names=list(sim.particles.fields))
+        p = snap.particles(field_names=list(sim.particles.fields) + ["Acceleration"])
+        acc = p.fields.pop("Acceleration")
         if p.n != sim.particles.n:
             raise InputError(f"{path} has {p.n} particles, the scene {sim.particles.n}; "
                              "resume with the same scene and parameters")
@@ -296,9 +299,9 @@ class Runner:
             sim.dens = sim.estimator.compute(p.pos, p.mass, sim.box)
         else:
             sim.dens = DensityResult(rho=snap.gas("Density"), jacobian=None, pairs=None, h=h)
-        sim.forces = Forces(acc=snap.gas("Acceleration"), dAdt=snap.gas("EntropyRate"),
+        sim.forces = Forces(acc=acc[:sim.n_gas], dAdt=snap.gas("EntropyRate"),
                             vsig=snap.gas("SignalVelocity"), pressure=None, sound=None)
-        sim.acc = sim.forces.acc
+        sim.acc = acc
         if hasattr(sim.estimator, "_h_prev"):
             sim.estimator._h_prev = h
         for e in sim.effects:

@@ -11,6 +11,10 @@ One step of length dt (Springel 2005, section 3; seed ch. 2.2):
     v += a dt/2,  A += (dA/dt) dt/2                    (kick)
     effects' events
 
+Particles of other kinds than gas (stars, dark matter) are collisionless: the estimator sees
+the gas only (kept first in the arrays, so gas quantities are the views [:n_gas]), and they
+are kicked by the effects' accelerations (gravity, static potentials) and drifted.
+
 The step is dt = min(C_cfl min_i h_i / v_sig,i ; C_acc min_i sqrt(h_i / |a_i|) ; effect limits),
 with h_i the estimator's resolution length (SPH smoothing length, W_i^(1/D) for DTFE) and
 v_sig the signal velocity (hydro.forces). Without viscosity and cooling the scheme is
@@ -39,8 +43,9 @@ import time
 import numpy as np
 
 from .effects.base import Effect
-from .estimators import get_estimator
+from .estimators import DensityResult, PairSet, get_estimator
 from .forces import Viscosity, hydro_forces
+from .jacobian import Jacobian
 from .particles import GAS, Particles
 from .thermo import entropy_from_energy, specific_energy
 from .units import NONE, UnitSystem
@@ -75,6 +80,7 @@ class Simulation:
                  estimator_params=None, flip_correction=None, u_initial=None):
         if not isinstance(particles, Particles):
             raise ValueError("particles must be a hydro.particles.Particles instance")
+        particles = particles.gas_first()
         self.particles = particles
         self.estimator = get_estimator(estimator, **(estimator_params or {}))
         self.box = None if box is None else np.broadcast_to(
@@ -114,11 +120,12 @@ class Simulation:
                        "effects": 0.0, "integrate": 0.0}
         self._hooks = {h: [e for e in self.effects if e.implements(h)] for h in Effect.HOOKS}
         if u_initial is not None:
-            u = np.broadcast_to(np.asarray(u_initial, dtype=np.float64), (particles.n,))
+            ng = particles.n_gas
+            u = np.broadcast_to(np.asarray(u_initial, dtype=np.float64), (ng,))
             if not (np.isfinite(u) & (u > 0)).all():
-                raise ValueError("u_initial must be finite and positive for every particle")
+                raise ValueError("u_initial must be finite and positive for every gas particle")
             self._density()
-            particles.entropy[:] = entropy_from_energy(u, self.dens.rho, self.gamma)
+            particles.entropy[:ng] = entropy_from_energy(u, self.dens.rho, self.gamma)
         for e in self._hooks["setup"]:
             e.setup(self)
 
@@ -127,13 +134,23 @@ class Simulation:
     def gas(self) -> np.ndarray:
         return self.particles.kind == GAS
 
+    @property
+    def n_gas(self) -> int:
+        """Gas particles come first (Particles.gas_first): gas quantities are [:n_gas]."""
+        return self.particles.n_gas
+
     def _density(self):
         p = self.particles
         t0 = time.perf_counter()
-        if not self.gas.all():
-            raise SimulationError("non-gas particles need the star/gravity effects of a later "
-                                  "issue; this core evolves gas only")
-        self.dens = self.estimator.compute(p.pos, p.mass, self.box)
+        ng = self.n_gas
+        if ng == 0:
+            D = p.ndim
+            self.dens = DensityResult(rho=np.zeros(0), jacobian=Jacobian(
+                np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros((0, D))),
+                pairs=PairSet(*(np.zeros(0, np.int64),) * 2, *(np.zeros((0, D)),) * 2),
+                h=np.zeros(0))
+            return
+        self.dens = self.estimator.compute(p.pos[:ng], p.mass[:ng], self.box)
         self.timing["neighbours"] += self.dens.info.get("time_neighbours", 0.0)
         self.timing["jacobian"] += self.dens.info.get("time_jacobian", 0.0)
         bad = ~(np.isfinite(self.dens.rho) & (self.dens.rho > 0))
@@ -147,8 +164,14 @@ class Simulation:
         p = self.particles
         t0 = time.perf_counter()
         v = p.vel if vel_pred is None else vel_pred
-        self.forces = hydro_forces(self.dens, v, p.mass, p.entropy, self.gamma, self.viscosity)
-        acc = self.forces.acc
+        ng = self.n_gas
+        self.forces = hydro_forces(self.dens, v[:ng], p.mass[:ng], p.entropy[:ng], self.gamma,
+                                   self.viscosity)
+        if ng == p.n:
+            acc = self.forces.acc
+        else:
+            acc = np.zeros_like(p.pos)
+            acc[:ng] = self.forces.acc
         self.timing["forces"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         for e in self._hooks["accelerations"]:
@@ -169,10 +192,10 @@ class Simulation:
         if self.forces is None:
             self.compute()
         h = self.dens.h
-        dt = self.courant * np.min(h / self.forces.vsig)
-        amag = np.sqrt((self.acc**2).sum(axis=1))
+        dt = self.courant * np.min(h / self.forces.vsig, initial=np.inf)
+        amag = np.sqrt((self.acc[:h.size]**2).sum(axis=1))
         with np.errstate(divide="ignore"):
-            dt = min(dt, self.acc_factor * np.min(np.sqrt(h / amag)))
+            dt = min(dt, self.acc_factor * np.min(np.sqrt(h / amag), initial=np.inf))
         for e in self._hooks["timestep"]:
             dt = min(dt, e.timestep(self))
         return float(min(dt, self.dt_max))
@@ -190,11 +213,12 @@ class Simulation:
         p = self.particles
         t0 = time.perf_counter()
         a_old = self.acc
+        ng = self.n_gas
         p.vel += 0.5 * dt * a_old
-        p.entropy += 0.5 * dt * self.forces.dAdt
+        p.entropy[:ng] += 0.5 * dt * self.forces.dAdt
         if self.flip_correction and self.dens.jacobian is not None:
             old = self.dens
-            ln_rho_pred = np.log(old.rho) + 0.5 * dt * old.jacobian.dot(p.vel) / old.rho
+            ln_rho_pred = np.log(old.rho) + 0.5 * dt * old.jacobian.dot(p.vel[:ng]) / old.rho
         else:
             ln_rho_pred = None
         p.pos += dt * p.vel
@@ -206,8 +230,8 @@ class Simulation:
         self._density()
         if ln_rho_pred is not None:
             # keep u continuous where the density jumped at a tessellation flip (docstring)
-            ln_rho_pred += 0.5 * dt * self.dens.jacobian.dot(p.vel) / self.dens.rho
-            p.entropy *= np.exp((self.gamma - 1.0) * (ln_rho_pred - np.log(self.dens.rho)))
+            ln_rho_pred += 0.5 * dt * self.dens.jacobian.dot(p.vel[:ng]) / self.dens.rho
+            p.entropy[:ng] *= np.exp((self.gamma - 1.0) * (ln_rho_pred - np.log(self.dens.rho)))
         t0 = time.perf_counter()
         for e in self._hooks["sources"]:
             e.sources(self, dt)
@@ -215,7 +239,7 @@ class Simulation:
         self._forces(vel_pred=p.vel + 0.5 * dt * a_old)
         t0 = time.perf_counter()
         p.vel += 0.5 * dt * self.acc
-        p.entropy += 0.5 * dt * self.forces.dAdt
+        p.entropy[:ng] += 0.5 * dt * self.forces.dAdt
         self.step_count += 1
         self.timing["integrate"] += time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -244,6 +268,8 @@ class Simulation:
         if self.forces is None:
             return "no forces yet"
         h = self.dens.h
+        if h.size == 0:
+            return "no gas particles, so only the effects' limits and dt_max set the step"
         k = int(np.argmin(h / self.forces.vsig))
         return (f"smallest Courant step at particle id {self.particles.ids[k]} (h = {h[k]:.3e}, "
                 f"v_sig = {self.forces.vsig[k]:.3e})")
@@ -255,7 +281,7 @@ class Simulation:
             if bad.any():
                 raise SimulationError(f"{name} became NaN/inf at step {self.step_count}, "
                                       f"t = {self.t:.6g}, for particle ids {p.ids[bad][:8].tolist()}")
-        bad = ~(np.isfinite(p.entropy) & (p.entropy > 0))
+        bad = ~(np.isfinite(p.entropy) & (p.entropy > 0)) & (p.kind == GAS)
         if bad.any():
             raise SimulationError(f"entropy became non-positive or NaN at step {self.step_count}"
                                   f", t = {self.t:.6g}, for particle ids {p.ids[bad][:8].tolist()}")
@@ -264,7 +290,9 @@ class Simulation:
         if self.dens is None:
             self.compute()
         p = self.particles
-        return float((p.mass * specific_energy(p.entropy, self.dens.rho, self.gamma)).sum())
+        ng = self.n_gas
+        return float((p.mass[:ng] * specific_energy(p.entropy[:ng], self.dens.rho,
+                                                    self.gamma)).sum())
 
     def kinetic_energy(self) -> float:
         p = self.particles

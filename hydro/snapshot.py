@@ -13,7 +13,8 @@ Layout (format version FORMAT_VERSION):
     /Parameters attrs: the resolved run parameters (JSON text in attr "json")
     /PartType0  gas: Coordinates, Velocities, Masses, ParticleIDs, InternalEnergy, Density,
                 SmoothingLength, Entropies, and every registered per-particle field
-    /PartType4  stars (later issues), same base fields
+    /PartType1  dark matter (a live halo), /PartType4 stars, /PartType5 pressure particles:
+                the same base fields and the per-particle fields (e.g. Acceleration)
     /State      attrs Step, RNG (JSON of numpy's bit-generator state), and run bookkeeping
 
 Writes go to "<name>.tmp" and are renamed over the target only when complete, so a run
@@ -31,11 +32,11 @@ import h5py
 import numpy as np
 
 from . import __version__
-from .particles import GAS, PRESSURE, STAR, Particles
+from .particles import GAS, PART_TYPE, Particles
 from .units import UnitSystem
 
 FORMAT_VERSION = 2       # 2: /State RunId (the run a snapshot belongs to)
-_PART_TYPE = {GAS: 0, STAR: 4, PRESSURE: 5}
+_PART_TYPE = PART_TYPE
 
 
 def _json_default(o):
@@ -50,11 +51,13 @@ def _json_default(o):
 
 def write_snapshot(path, particles: Particles, time: float, box, units: UnitSystem,
                    gas_fields: dict | None = None, params: dict | None = None,
-                   state: dict | None = None):
+                   state: dict | None = None, fields: dict | None = None):
     """Write one snapshot atomically (see module docstring). Returns the path.
 
-    ``gas_fields`` (one value per gas particle, e.g. Density, SmoothingLength,
-    InternalEnergy) are written to PartType0 next to the particles' registered fields.
+    ``gas_fields`` (one value per gas particle, in the particles' order, e.g. Density,
+    SmoothingLength, InternalEnergy) are written to PartType0 next to the particles'
+    registered fields; ``fields`` (one value per particle, e.g. Acceleration) to every
+    particle type's group.
     """
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
@@ -104,8 +107,8 @@ def write_snapshot(path, particles: Particles, time: float, box, units: UnitSyst
             g["Masses"] = particles.mass[sel]
             g["ParticleIDs"] = particles.ids[sel]
             g["Entropies"] = particles.entropy[sel]
-            for name, arr in particles.fields.items():
-                g[name] = arr[sel]
+            for name, arr in {**particles.fields, **(fields or {})}.items():
+                g[name] = np.asarray(arr)[sel]
             if kind == GAS:
                 for name, arr in (gas_fields or {}).items():
                     arr = np.asarray(arr)

@@ -83,7 +83,8 @@ class Cooling(Effect):
         p = sim.particles
         rho_cgs = u.to_cgs(sim.dens.rho, "density")
         n_H = self.model.hydrogen_density(rho_cgs)
-        u_cgs = u.to_cgs(specific_energy(p.entropy, sim.dens.rho, sim.gamma), "specific_energy")
+        u_cgs = u.to_cgs(specific_energy(p.entropy[:sim.n_gas], sim.dens.rho, sim.gamma),
+                         "specific_energy")
         return n_H, u_cgs
 
     def _update_fields(self, sim):
@@ -92,8 +93,9 @@ class Cooling(Effect):
         n_H, u_cgs = self._state(sim)
         from ..ism import temperature_from_energy
         T = temperature_from_energy(self.model, n_H, u_cgs)
-        sim.particles.fields["Temperature"][:] = T
-        sim.particles.fields["ElectronFraction"][:] = self.model.electron_fraction(n_H, T)
+        ng = sim.n_gas
+        sim.particles.fields["Temperature"][:ng] = T
+        sim.particles.fields["ElectronFraction"][:ng] = self.model.electron_fraction(n_H, T)
 
     def sources(self, sim, dt):
         if self.model is None:
@@ -105,24 +107,26 @@ class Cooling(Effect):
         T1, u1 = implicit_step(self.model, n_H, dt_s, u=u0)
         u1_code = sim.units.from_cgs(u1, "specific_energy")
         u0_code = sim.units.from_cgs(u0, "specific_energy")
-        self.radiated += float((p.mass * (u0_code - u1_code)).sum())
-        p.entropy[:] = entropy_from_energy(u1_code, sim.dens.rho, sim.gamma)
-        p.fields["Temperature"][:] = T1
-        p.fields["ElectronFraction"][:] = self.model.electron_fraction(n_H, T1)
+        ng = sim.n_gas
+        self.radiated += float((p.mass[:ng] * (u0_code - u1_code)).sum())
+        p.entropy[:ng] = entropy_from_energy(u1_code, sim.dens.rho, sim.gamma)
+        p.fields["Temperature"][:ng] = T1
+        p.fields["ElectronFraction"][:ng] = self.model.electron_fraction(n_H, T1)
 
     def timestep(self, sim):
         f = self.params["timestep_fraction"]
         if f is None or self.model is None:
             return np.inf
         n_H, _ = self._state(sim)
-        t_cool = self.model.cooling_time(n_H, sim.particles.fields["Temperature"])
+        t_cool = self.model.cooling_time(n_H, sim.particles.fields["Temperature"][:sim.n_gas])
         return float(sim.units.from_cgs(f * np.min(t_cool), "time"))
 
     def diagnostics(self, sim):
         if self.model is None:
             return {}
-        T = sim.particles.fields["Temperature"]
-        m = sim.particles.mass
+        ng = sim.n_gas
+        T = sim.particles.fields["Temperature"][:ng]
+        m = sim.particles.mass[:ng]
         M = m.sum()
         return {"cold": float(m[T < 300].sum() / M), "warm": float(m[T > 5000].sum() / M),
                 "T_median": float(np.median(T))}
