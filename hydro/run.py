@@ -269,9 +269,13 @@ class Runner:
                  "SnapshotIndex": self.snap_index, "NextSnapshot": self.next_snap,
                  "Effects": effects_state, "Simulation": sim.describe(),
                  "Timing": sim.timing}
+        fields = {"Acceleration": sim.acc}
+        if sim.blocks is not None:
+            state["Blocks"] = sim.blocks.state()
+            fields.update(TimeBin=sim.blocks.level, TimeBinEnd=sim.blocks.ti_end)
         path = self.out / f"snapshot_{self.snap_index:04d}.hdf5"
         write_snapshot(path, p, sim.t, sim.box, sim.units, gas_fields, self.params, state,
-                       fields={"Acceleration": sim.acc})
+                       fields=fields)
         self.snap_index += 1
         self.last_snapshot_time = sim.t
         return path
@@ -283,8 +287,13 @@ class Runner:
             raise InputError(f"{path} cannot be read ({e}); delete it to resume from the "
                              "snapshot before it") from None
         sim = self.sim
-        p = snap.particles(field_names=list(sim.particles.fields) + ["Acceleration"])
+        extra = ["Acceleration"] + (["TimeBin", "TimeBinEnd"] if sim.blocks is not None else [])
+        p = snap.particles(field_names=list(sim.particles.fields) + extra)
         acc = p.fields.pop("Acceleration")
+        if sim.blocks is not None:
+            sim.blocks.restore(snap.state["Blocks"], p.fields.pop("TimeBin"),
+                               p.fields.pop("TimeBinEnd"))
+            sim._needs_levels = False
         if p.n != sim.particles.n:
             raise InputError(f"{path} has {p.n} particles, the scene {sim.particles.n}; "
                              "resume with the same scene and parameters")
@@ -338,6 +347,10 @@ class Runner:
         for e in sim._hooks["diagnostics"]:
             diag.update(e.diagnostics(sim))
         extra = " ".join(f"{k}={v:.3g}" for k, v in diag.items())
+        if sim.blocks is not None:
+            b = sim.blocks
+            extra += (f" active={np.size(sim.active if not isinstance(sim.active, slice) else b.level)}"
+                      f" levels={int(b.level.min())}-{int(b.level.max())} updates={b.updates}")
         bar = "#" * int(20 * frac) + "." * (20 - int(20 * frac))
         return (f"[{bar}] {100 * frac:5.1f}% step {sim.step_count} t={_fmt_time(sim.t, sim.units)}"
                 f" dt={_fmt_time(dt, sim.units)} N={sim.particles.n} {extra} "
@@ -361,10 +374,19 @@ class Runner:
             limit = max_steps or self.q["run"]["max_steps"]
             steps = 0
             while sim.t < self.t_end * (1 - 1e-12):
-                target = min(self.t_end, self.next_snap)
-                dt = min(sim.timestep(), target - sim.t)
-                sim.step(dt)
+                if sim.blocks is None:
+                    target = min(self.t_end, self.next_snap)
+                    dt = min(sim.timestep(), target - sim.t)
+                    sim.step(dt)
+                else:
+                    dt = sim.step()
                 steps += 1
+                if not sim.synchronised:
+                    # block steps: snapshots, stops and limits wait for the next point where
+                    # all particles are in step (at the latest after dt_max)
+                    if steps % log_every == 0:
+                        self._log(self._status(dt, wall0, t0))
+                    continue
                 if sim.t >= self.next_snap * (1 - 1e-12):
                     self.write_snapshot()
                     self.next_snap += self.every

@@ -64,7 +64,17 @@ SECTIONS = {
             "output": Key("str", "runs/{name}-{estimator}", "output folder"),
             "log_every": Key("int", 10, "steps between progress lines", lo=1),
             "max_steps": Key("int", None, "stop (with a snapshot) after this many steps",
-                             lo=1, optional=True)},
+                             lo=1, optional=True),
+            "timestepping": choice(("global", "block"), "global",
+                                   "one adaptive step for all, or individual power-of-two steps"),
+            "dt_max": positive("quantity:time", None, "longest step; block steps: the top "
+                               "level (default snapshot_every, else t_end), which must divide "
+                               "t_end and snapshot_every", optional=True),
+            "max_level": Key("int", 30, "block steps: levels below dt_max (the shortest step "
+                             "is dt_max / 2^max_level)", lo=1, hi=52),
+            "limiter": Key("float", 4.0, "block steps: largest step ratio between neighbours "
+                           "(Saitoh & Makino 2009); 'off' disables it", lo=2.0,
+                           choices=("off",))},
 }
 
 #: written by ``hydro run`` into params.toml (the run's identity); ignored when read as a scene
@@ -272,6 +282,17 @@ def _check_together(r: dict, source, overridden) -> None:
     if hyd["dt_min"] >= q["run"]["t_end"]:
         raise InputError(f"{w('hydro', 'dt_min')} = {show(r['hydro']['dt_min'])}: not below "
                          f"run.t_end = {show(r['run']['t_end'])}; lower dt_min")
+    run = q["run"]
+    if run["timestepping"] == "block":
+        dt_max = block_dt_max(q)
+        for k in ("t_end", "snapshot_every"):
+            if run[k] is not None:
+                ratio = run[k] / dt_max
+                if abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0) or round(ratio) < 1:
+                    raise InputError(f"{w('run', 'dt_max')} = {show(r['run']['dt_max'])}: "
+                                     f"block steps end together every dt_max, so it must "
+                                     f"divide run.{k} = {show(r['run'][k])}; choose "
+                                     f"run.{k} / 2^k")
     physical = r["units"]["system"] != "none"
     if ic["kind"] == "glass":
         if ic["temperature"] is None and ic["pressure"] is None:
@@ -292,6 +313,12 @@ def _check_together(r: dict, source, overridden) -> None:
                              "density")
     for name, params in r["effects"].items():
         REGISTRY[name].check_scene(params, r, lambda k, n=name: w("effects", n, k))
+
+
+def block_dt_max(q) -> float:
+    """The top step of block time steps: run.dt_max, else snapshot_every, else t_end."""
+    run = q["run"]
+    return next(v for v in (run["dt_max"], run["snapshot_every"], run["t_end"]) if v is not None)
 
 
 def quantities(resolved: dict) -> dict:
@@ -426,5 +453,9 @@ def build(resolved: dict):
                      gamma=gamma, viscosity=visc, effects=effects, units=system,
                      courant=h["courant"], acc_factor=h["acc_factor"], dt_min=h["dt_min"],
                      seed=q["run"]["seed"], estimator_params=est_params,
-                     u_initial=u0)
+                     u_initial=u0, timestepping=q["run"]["timestepping"],
+                     dt_max=(block_dt_max(q) if q["run"]["timestepping"] == "block" else
+                             q["run"]["dt_max"] or np.inf),
+                     max_level=q["run"]["max_level"],
+                     limiter=None if q["run"]["limiter"] == "off" else q["run"]["limiter"])
     return sim, q

@@ -43,8 +43,9 @@ import time
 import numpy as np
 
 from .effects.base import Effect
+from .blocks import BlockTimeline
 from .estimators import DensityResult, PairSet, get_estimator
-from .forces import Viscosity, hydro_forces
+from .forces import Forces, Viscosity, hydro_forces
 from .jacobian import Jacobian
 from .particles import GAS, Particles
 from .thermo import entropy_from_energy, specific_energy
@@ -68,6 +69,10 @@ class Simulation:
     effects : list of hydro.effects Effect instances; only these are ever called.
     units : hydro.units.UnitSystem (default: dimensionless NONE).
     courant, acc_factor : step-size factors C_cfl and C_acc.
+    dt_min, dt_max : the shortest step allowed (a run stops below it) and the longest.
+    timestepping : "global" (one adaptive step for all) or "block" (individual power-of-two
+        steps below dt_max, max_level levels deep, with the Saitoh-Makino limiter factor
+        ``limiter`` or None; hydro.blocks).
     seed : seed of the run's random generator (effects draw from ``sim.rng``).
     u_initial : None, or (N,) specific internal energies the run starts with: the
         entropies are then set from them with the estimator's density at t = 0,
@@ -77,7 +82,8 @@ class Simulation:
     def __init__(self, particles: Particles, estimator="sph", box=None, gamma=5.0 / 3.0,
                  viscosity: Viscosity | None = Viscosity(), effects=(), units: UnitSystem = NONE,
                  courant=0.3, acc_factor=0.25, dt_min=0.0, dt_max=np.inf, seed=0,
-                 estimator_params=None, flip_correction=None, u_initial=None):
+                 estimator_params=None, flip_correction=None, u_initial=None,
+                 timestepping="global", max_level=30, limiter=4.0):
         if not isinstance(particles, Particles):
             raise ValueError("particles must be a hydro.particles.Particles instance")
         particles = particles.gas_first()
@@ -109,6 +115,12 @@ class Simulation:
         self.dt_min, self.dt_max = float(dt_min), float(dt_max)
         self.seed = seed
         self.rng = np.random.default_rng(seed)
+        if timestepping not in ("global", "block"):
+            raise ValueError(f"timestepping must be 'global' or 'block'; got {timestepping!r}")
+        self.blocks = (BlockTimeline(particles.n, dt_max, max_level, limiter)
+                       if timestepping == "block" else None)
+        self._needs_levels = self.blocks is not None
+        self.active, self.active_dt, self.active_gas = slice(None), 0.0, slice(None)
         self.t = 0.0
         self.step_count = 0
         self.dens = None
@@ -187,35 +199,66 @@ class Simulation:
         self._forces()
 
     # ------------------------------------------------------------------ stepping
+    def particle_timesteps(self) -> np.ndarray:
+        """(N,) the step each particle's own limits allow: Courant C_cfl h_i / v_sig,i and
+        C_acc sqrt(h_i / |a_i|) for gas, the effects' limits (scalars or per particle) for
+        all, and dt_max."""
+        if self.forces is None:
+            self.compute()
+        p = self.particles
+        dt = np.full(p.n, self.dt_max)
+        h = self.dens.h
+        ng = h.size
+        amag = np.sqrt((self.acc[:ng] ** 2).sum(axis=1))
+        with np.errstate(divide="ignore"):
+            dt[:ng] = np.minimum(dt[:ng], np.minimum(self.courant * h / self.forces.vsig,
+                                                     self.acc_factor * np.sqrt(h / amag)))
+        for e in self._hooks["timestep"]:
+            dt = np.minimum(dt, e.timestep(self))
+        return dt
+
     def timestep(self) -> float:
         """The global step allowed by Courant, acceleration and effect limits."""
-        if self.forces is None:
-            self.compute()
-        h = self.dens.h
-        dt = self.courant * np.min(h / self.forces.vsig, initial=np.inf)
-        amag = np.sqrt((self.acc[:h.size]**2).sum(axis=1))
-        with np.errstate(divide="ignore"):
-            dt = min(dt, self.acc_factor * np.min(np.sqrt(h / amag), initial=np.inf))
-        for e in self._hooks["timestep"]:
-            dt = min(dt, e.timestep(self))
-        return float(min(dt, self.dt_max))
+        return float(np.min(self.particle_timesteps(), initial=self.dt_max))
 
-    def step(self, dt=None) -> float:
-        """Advance one KDK step (of ``dt`` or the adaptive step); returns the step taken."""
-        if self.forces is None:
-            self.compute()
-        if dt is None:
-            dt = self.timestep()
+    def _check_dt(self, dt):
         if not (dt > 0 and np.isfinite(dt)) or dt < self.dt_min:
             raise SimulationError(f"time step {dt:.3e} at t = {self.t:.6g} (step "
                                   f"{self.step_count}) is below dt_min = {self.dt_min:.3e} or "
-                                  f"not positive: {self._dt_culprit()}")
+                                  f"not positive/finite: {self._dt_culprit()}")
+
+    def step(self, dt=None) -> float:
+        """Advance one KDK step; returns the drift length.
+
+        Global steps: every particle takes ``dt`` (default: the adaptive global step).
+        Block steps (``timestepping="block"``, hydro.blocks): particles whose new step begins
+        get their opening kick, all particles drift to the next step end, and those whose
+        step ends there (the active set) get new forces, their closing kick and new levels;
+        ``dt`` must be None.
+        """
+        if self.forces is None:
+            self.compute()
         p = self.particles
+        ng = self.n_gas
+        blocks = self.blocks
         t0 = time.perf_counter()
         a_old = self.acc
-        ng = self.n_gas
-        p.vel += 0.5 * dt * a_old
-        p.entropy[:ng] += 0.5 * dt * self.forces.dAdt
+        if blocks is None:
+            dt = self.timestep() if dt is None else dt
+            self._check_dt(dt)
+            p.vel += 0.5 * dt * a_old
+            p.entropy[:ng] += 0.5 * dt * self.forces.dAdt
+        else:
+            if dt is not None:
+                raise ValueError("block time steps choose their own substeps: call step()")
+            if self._needs_levels:
+                self._new_levels(np.arange(p.n))
+            o = blocks.to_open()
+            half = 0.5 * blocks.dt_open[o]
+            p.vel[o] += half[:, None] * a_old[o]
+            og = o[o < ng]
+            p.entropy[og] += half[:og.size] * self.forces.dAdt[og]
+            dt = blocks.advance()
         if self.flip_correction and self.dens.jacobian is not None:
             old = self.dens
             ln_rho_pred = np.log(old.rho) + 0.5 * dt * old.jacobian.dot(p.vel[:ng]) / old.rho
@@ -225,7 +268,15 @@ class Simulation:
         if self.box is not None:
             np.mod(p.pos, self.box, out=p.pos)
             p.pos[p.pos >= self.box] = 0.0       # np.mod(-tiny, L) rounds to L
-        self.t += dt
+        if blocks is None:
+            self.t += dt
+            self.active, self.active_dt = slice(None), dt
+            self.active_gas = slice(0, ng)
+        else:
+            self.t = blocks.t
+            idx, dt_step, dt_open = blocks.ending()
+            self.active, self.active_dt = idx, dt_step
+            self.active_gas = idx[idx < ng]
         self.timing["integrate"] += time.perf_counter() - t0
         self._density()
         if ln_rho_pred is not None:
@@ -234,12 +285,38 @@ class Simulation:
             p.entropy[:ng] *= np.exp((self.gamma - 1.0) * (ln_rho_pred - np.log(self.dens.rho)))
         t0 = time.perf_counter()
         for e in self._hooks["sources"]:
-            e.sources(self, dt)
+            e.sources(self, self.active_dt if blocks is None else dt_step[:self.active_gas.size])
         self.timing["effects"] += time.perf_counter() - t0
-        self._forces(vel_pred=p.vel + 0.5 * dt * a_old)
-        t0 = time.perf_counter()
-        p.vel += 0.5 * dt * self.acc
-        p.entropy[:ng] += 0.5 * dt * self.forces.dAdt
+        if blocks is None:
+            self._forces(vel_pred=p.vel + 0.5 * dt * a_old)
+            t0 = time.perf_counter()
+            p.vel += 0.5 * dt * self.acc
+            p.entropy[:ng] += 0.5 * dt * self.forces.dAdt
+        else:
+            # velocities at this time: v_i = v_stored + a_i (elapsed_i - dt_open_i / 2)
+            lag = blocks.elapsed() - 0.5 * blocks.dt_open
+            forces_old = self.forces
+            self._forces(vel_pred=p.vel + lag[:, None] * a_old)
+            t0 = time.perf_counter()
+            # only the active set takes the new forces; the others keep theirs
+            acc = a_old.copy()
+            acc[idx] = self.acc[idx]
+            g = self.active_gas
+            dAdt = forces_old.dAdt.copy()
+            dAdt[g] = self.forces.dAdt[g]
+            vsig = forces_old.vsig.copy()
+            vsig[g] = self.forces.vsig[g]
+            self.forces = Forces(acc=acc[:ng], dAdt=dAdt, vsig=vsig,
+                                 pressure=self.forces.pressure, sound=self.forces.sound)
+            self.acc = acc
+            # closing kick; a woken particle also gives back the part of its opening kick
+            # that it did not use (hydro.blocks)
+            p.vel[idx] += (0.5 * dt_step)[:, None] * acc[idx] + \
+                (0.5 * (dt_step - dt_open))[:, None] * a_old[idx]
+            gs = slice(0, g.size)
+            p.entropy[g] += 0.5 * dt_step[gs] * dAdt[g] + \
+                0.5 * (dt_step[gs] - dt_open[gs]) * forces_old.dAdt[g]
+            self._new_levels(idx)
         self.step_count += 1
         self.timing["integrate"] += time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -248,6 +325,25 @@ class Simulation:
         self.timing["effects"] += time.perf_counter() - t0
         self._check_state()
         return dt
+
+    def _new_levels(self, idx):
+        """Levels for the particles ``idx`` that have just ended their steps."""
+        dt = self.particle_timesteps()[idx]
+        bad = dt < max(self.dt_min, self.blocks.tick)
+        if bad.any() or not np.isfinite(dt).all():
+            k = int(idx[np.argmin(dt)])
+            raise SimulationError(f"time step {dt.min():.3e} of particle id {self.particles.ids[k]}"
+                                  f" at t = {self.t:.6g} is below dt_min = {self.dt_min:.3e} or "
+                                  f"the deepest level dt_max / 2^{self.blocks.max_level}: "
+                                  f"{self._dt_culprit()}")
+        pr = self.dens.pairs
+        self.blocks.assign(idx, dt, None if pr is None else (pr.i, pr.j))
+        self._needs_levels = False
+
+    @property
+    def synchronised(self) -> bool:
+        """True where every particle has just ended a step (always for global steps)."""
+        return self.blocks is None or self.blocks.synchronised()
 
     def run(self, t_end, callback=None, max_steps=None):
         """Step until t_end (the last step is shortened to land on it).

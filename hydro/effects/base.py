@@ -10,9 +10,14 @@ Hooks (all optional):
 - ``accelerations(sim) -> (N, D) array``: added to the hydrodynamic accelerations.
 - ``sources(sim, dt)``: change particle state over a step at fixed positions (operator split),
   e.g. radiative cooling of the entropy; called after the drift, once the new densities are
-  known and before the forces are computed.
+  known and before the forces are computed. It acts on the gas particles ``sim.active_gas``
+  (all gas for global steps; with block steps those whose step ends now), and ``dt`` is
+  their step: a scalar, or one value per active gas particle.
 - ``events(sim)``: after each step (star formation, feedback, particle creation).
-- ``timestep(sim) -> float``: the largest step this effect allows.
+- ``timestep(sim) -> float or (N,) array``: the largest step this effect allows (for all
+  particles, or per particle: block steps use the per-particle limits).
+- ``sim.active`` (indices or a slice) are the particles that get new forces in this step:
+  ``accelerations`` need only be right for them.
 - ``diagnostics(sim) -> dict``: numbers for the progress line and the log.
 - ``energy(sim) -> float``: energy this effect stores (e.g. potential energy), for the
   conservation monitor; ``energy_change(sim) -> float`` energy it has injected or removed so

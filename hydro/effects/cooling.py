@@ -78,12 +78,13 @@ class Cooling(Effect):
         sim.particles.add_field("ElectronFraction")
         self._update_fields(sim)
 
-    def _state(self, sim):
+    def _state(self, sim, sel=slice(None)):
+        """(n_H [cm^-3], u [erg/g]) of the gas particles ``sel`` (indices into the gas)."""
         u = sim.units
         p = sim.particles
-        rho_cgs = u.to_cgs(sim.dens.rho, "density")
-        n_H = self.model.hydrogen_density(rho_cgs)
-        u_cgs = u.to_cgs(specific_energy(p.entropy[:sim.n_gas], sim.dens.rho, sim.gamma),
+        rho = sim.dens.rho[sel]
+        n_H = self.model.hydrogen_density(u.to_cgs(rho, "density"))
+        u_cgs = u.to_cgs(specific_energy(p.entropy[:sim.n_gas][sel], rho, sim.gamma),
                          "specific_energy")
         return n_H, u_cgs
 
@@ -98,28 +99,33 @@ class Cooling(Effect):
         sim.particles.fields["ElectronFraction"][:ng] = self.model.electron_fraction(n_H, T)
 
     def sources(self, sim, dt):
+        """Cool the active gas (all gas for global steps) over its step dt (scalar, or one
+        step per active gas particle for block steps)."""
         if self.model is None:
             return
         from ..ism import implicit_step
         p = sim.particles
-        n_H, u0 = self._state(sim)
+        g = sim.active_gas
+        n_H, u0 = self._state(sim, g)
         dt_s = sim.units.to_cgs(dt, "time")
         T1, u1 = implicit_step(self.model, n_H, dt_s, u=u0)
         u1_code = sim.units.from_cgs(u1, "specific_energy")
         u0_code = sim.units.from_cgs(u0, "specific_energy")
-        ng = sim.n_gas
-        self.radiated += float((p.mass[:ng] * (u0_code - u1_code)).sum())
-        p.entropy[:ng] = entropy_from_energy(u1_code, sim.dens.rho, sim.gamma)
-        p.fields["Temperature"][:ng] = T1
-        p.fields["ElectronFraction"][:ng] = self.model.electron_fraction(n_H, T1)
+        self.radiated += float((p.mass[g] * (u0_code - u1_code)).sum())
+        p.entropy[g] = entropy_from_energy(u1_code, sim.dens.rho[g], sim.gamma)
+        p.fields["Temperature"][g] = T1
+        p.fields["ElectronFraction"][g] = self.model.electron_fraction(n_H, T1)
 
     def timestep(self, sim):
         f = self.params["timestep_fraction"]
         if f is None or self.model is None:
             return np.inf
         n_H, _ = self._state(sim)
-        t_cool = self.model.cooling_time(n_H, sim.particles.fields["Temperature"][:sim.n_gas])
-        return float(sim.units.from_cgs(f * np.min(t_cool), "time"))
+        ng = sim.n_gas
+        t_cool = self.model.cooling_time(n_H, sim.particles.fields["Temperature"][:ng])
+        dt = np.full(sim.particles.n, np.inf)
+        dt[:ng] = sim.units.from_cgs(f * t_cool, "time")
+        return dt
 
     def diagnostics(self, sim):
         if self.model is None:

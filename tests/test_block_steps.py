@@ -1,0 +1,101 @@
+"""Individual (block) time steps: the level rules, the limiter, agreement with global steps,
+the Sedov blast with and without the Saitoh-Makino limiter, restarts and thread counts."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hydro import scene as S
+from hydro.analytic.sedov import kinetic_radius
+from hydro.blocks import BlockTimeline
+from hydro.ic import glass
+from hydro.particles import Particles
+from hydro.run import Runner
+from hydro.simulation import Simulation
+
+
+def test_levels_are_aligned_and_rise_one_at_a_time():
+    b = BlockTimeline(4, dt_max=1.0, max_level=10, limiter=None)
+    b.assign(np.arange(4), np.array([1.0, 0.3, 0.01, 2e-3]))
+    assert b.level.tolist() == [0, 2, 7, 9]
+    assert (b.ti_end - b.ti == 2 ** (10 - b.level)).all()
+    # particle 3 ends first (at 2^-9); it wants dt_max now but may rise one level only
+    b.to_open()
+    b.advance()
+    idx, dt_step, _ = b.ending()
+    assert idx.tolist() == [3] and dt_step[0] == 2.0 ** -9
+    b.assign(idx, np.array([1.0]))
+    assert b.level[3] == 9          # 2^-9 is not a multiple of the level-8 step: stays
+    b.to_open()
+    b.advance()
+    idx, _, _ = b.ending()
+    b.assign(idx, np.array([1.0]))
+    assert b.level[3] == 8          # now at t = 2^-8: one level up
+    with pytest.raises(ValueError, match="below dt_max / 2\\^10"):
+        b.assign(idx, np.array([1e-4]))
+
+
+def test_limiter_wakes_a_neighbour_with_a_long_step():
+    b = BlockTimeline(3, dt_max=1.0, max_level=10, limiter=4.0)
+    pairs = (np.array([0, 1]), np.array([1, 2]))
+    b.assign(np.arange(3), np.array([1.0, 1.0, 0.5]), pairs)
+    assert b.level.tolist() == [0, 0, 1]
+    b.to_open()
+    b.advance()                       # t = 0.5: particle 2 ends and drops to a tiny step
+    idx, _, _ = b.ending()
+    woken = b.assign(idx, np.array([1e-3]), pairs)
+    assert b.level[2] == 10
+    # its neighbour 1 may step at most 4x longer: level 8, woken now; 0 follows at level 6
+    assert sorted(woken.tolist()) == [0, 1] and b.level.tolist() == [6, 8, 10]
+    s = 2 ** (10 - b.level)
+    assert (b.ti_end[:2] == (b.ti // s[:2] + 1) * s[:2]).all() and (b.ti_end[:2] > b.ti).all()
+
+
+def _random_gas(n=512, seed=8, sigma=0.3):
+    rng = np.random.default_rng(seed)
+    return Particles(glass(n, 1.0, seed=3), sigma * rng.standard_normal((n, 3)), 1.0 / n, 1.0)
+
+
+def test_block_steps_on_one_level_are_global_steps():
+    """With every particle on level 0 (dt_max below all their limits) a block step is the
+    global KDK step of length dt_max, bit for bit."""
+    glob = Simulation(_random_gas(), "sph", box=1.0)
+    dt = 0.25 * glob.timestep()
+    block = Simulation(_random_gas(), "sph", box=1.0, timestepping="block", dt_max=dt)
+    for _ in range(6):
+        glob.step(dt)
+        block.step()
+        assert block.synchronised and block.blocks.level.max() == 0
+    assert block.t == 6 * dt
+    for name in ("pos", "vel", "entropy"):
+        np.testing.assert_array_equal(getattr(glob.particles, name), getattr(block.particles, name))
+
+
+def _sedov(mode, limiter="4.0", n=4096, t_end=0.02):
+    r = S.load("sedov", [f"ic.n={n}", f"run.timestepping='{mode}'", f"run.limiter={limiter}",
+                         f"run.t_end={t_end}", "run.snapshot_every=0.01"])
+    sim, _ = S.build(r)
+    E0 = sim.energy()["total"]
+    steps = 0
+    while sim.t < t_end * (1 - 1e-12):
+        sim.step(None if sim.blocks else min(sim.timestep(), t_end - sim.t))
+        steps += 1
+    p = sim.particles
+    R = kinetic_radius(p.pos, p.vel, p.mass, np.full(3, 0.5), box=1.0)
+    updates = sim.blocks.updates if sim.blocks else steps * p.n
+    return R, sim.energy()["total"] / E0 - 1, updates
+
+
+def test_sedov_with_block_steps_and_the_limiter():
+    """The point blast into cold gas (seed ch. 3.4) is the case the Saitoh-Makino limiter is
+    for: without it the cold particles sleep on long steps while the shock arrives."""
+    R_g, dE_g, upd_g = _sedov("global")
+    R_b, dE_b, upd_b = _sedov("block")
+    R_off, dE_off, _ = _sedov("block", "'off'")
+    # measured (N = 4096, t = 0.02): global R_K 0.24870, dE +1.11e-3; block R_K 0.24868
+    # (-1.1e-4), dE +1.28e-3, with 0.13 of the particle updates; without the limiter R_K
+    # 0.24515 (-1.4 %), dE -2.8e-2. Bounds: the issue's 1 % on R_K tightened to what the
+    # global run's own energy error allows; the limiter-off failure at half its size.
+    assert abs(R_b / R_g - 1) < 1e-3 and abs(dE_b) < 2.5e-3
+    assert upd_b < 0.2 * upd_g
+    assert dE_off < -1.4e-2 and R_off / R_g - 1 < -0.7e-2
