@@ -99,3 +99,40 @@ def test_sedov_with_block_steps_and_the_limiter():
     assert abs(R_b / R_g - 1) < 1e-3 and abs(dE_b) < 2.5e-3
     assert upd_b < 0.2 * upd_g
     assert dE_off < -1.4e-2 and R_off / R_g - 1 < -0.7e-2
+
+
+def test_block_steps_resume_bit_for_bit(tmp_path):
+    """Stopped at a synchronisation point (max_steps waits for one) and resumed: the same
+    particles as straight through, with cooling acting on each particle's own steps."""
+    ov = ["ic.n=400", "run.t_end='8 Myr'", "run.snapshot_every='4 Myr'",
+          "run.timestepping='block'", "run.dt_max='2 Myr'"]
+    r = S.load("two-phase-box-small", ov)
+    straight = Runner(r, out=tmp_path / "s", quiet=True)
+    straight.run()
+    first = Runner(r, out=tmp_path / "r", quiet=True)
+    first.run(max_steps=3)
+    assert first.sim.synchronised and 0 < first.sim.t < 0.9 * first.t_end
+    assert first.sim.blocks.level.max() > 0           # the hierarchy is in use
+    again = Runner(r, out=tmp_path / "r", resume=True, quiet=True)
+    again.run()
+    for name in ("pos", "vel", "entropy", "ids"):
+        assert np.array_equal(getattr(straight.sim.particles, name),
+                              getattr(again.sim.particles, name)), name
+    assert np.array_equal(straight.sim.blocks.level, again.sim.blocks.level)
+    assert straight.sim.blocks.updates == again.sim.blocks.updates
+
+
+def test_block_steps_do_not_depend_on_the_thread_count(monkeypatch):
+    from sph import parallel
+    out = []
+    for t in (1, 3):
+        monkeypatch.setattr(parallel, "threads", lambda n_threads=None, t=t: t)
+        sim = Simulation(_random_gas(343, sigma=0.5), "sph", box=1.0, timestepping="block",
+                         dt_max=0.05)
+        for _ in range(12):
+            sim.step()
+        assert sim.blocks.level.max() > sim.blocks.level.min()
+        out.append((sim.particles.pos.copy(), sim.particles.vel.copy(),
+                    sim.particles.entropy.copy()))
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
