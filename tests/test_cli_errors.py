@@ -16,7 +16,8 @@ from hydro.schema import InputError, show
 SCENE_OF_SECTION = {"scene": "two-phase-box-small", "domain": "two-phase-box-small",
                     "units": "two-phase-box-small", "ic": "two-phase-box-small",
                     "hydro": "two-phase-box-small", "run": "two-phase-box-small"}
-SCENE_OF_KIND = {"glass": "two-phase-box-small", "sod": "sod", "sedov": "sedov"}
+SCENE_OF_KIND = {"glass": "two-phase-box-small", "sod": "sod", "sedov": "sedov",
+                 "evrard": "evrard", "plummer": "plummer"}
 WRONG_UNIT = {"time": "'1 kpc'", "length": "'1 Myr'", "temperature": "'1 kpc'",
               "density": "'1 K'", "energy": "'1 K'", "pressure": "'1 K'",
               "specific_energy": "'1 K'"}
