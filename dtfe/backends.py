@@ -22,6 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import Delaunay, cKDTree
 
+try:
+    from scipy.spatial import QhullError
+except ImportError:  # scipy < 1.11
+    from scipy.spatial.qhull import QhullError
+
 BACKENDS = ("qhull", "cgal")
 
 
@@ -31,11 +36,16 @@ class Triangulation:
     simplices: np.ndarray       # (M, D+1) int64
     neighbors: np.ndarray       # (M, D+1) int64, -1 across the convex hull
     hull_vertices: np.ndarray   # indices of points on the convex hull
-    duplicates: np.ndarray      # (K, 2) pairs (i, j) of coincident input points, i != j
+    dropped: np.ndarray         # (K, 2) pairs (i, j): point i left out, j its nearest vertex
 
 
 def triangulate(points: np.ndarray, backend: str = "qhull") -> Triangulation:
-    """Delaunay tessellation of ``points`` ((n, D), D = 2 or 3) with the chosen backend."""
+    """Delaunay tessellation of ``points`` ((n, D), D = 2 or 3) with the chosen backend.
+
+    The points must be distinct and span D dimensions (dtfe.validate checks both). A point
+    the backend still cannot insert (closer to others than its precision resolves) is listed
+    in ``dropped``; callers report it with :func:`raise_dropped`.
+    """
     if backend == "qhull":
         return _qhull(points)
     if backend == "cgal":
@@ -43,20 +53,81 @@ def triangulate(points: np.ndarray, backend: str = "qhull") -> Triangulation:
     raise ValueError(f"unknown tessellation backend {backend!r}; valid names: {list(BACKENDS)}")
 
 
+def normalise(points: np.ndarray) -> np.ndarray:
+    """Points moved to the centre c of their bounding box and scaled by 2^-e, (x - c) 2^-e.
+
+    e is the binary exponent of the largest extent, so the result lies in [-1/2, 1/2]^D and
+    the scaling is exact. The Delaunay tessellation is invariant under translation and
+    uniform scaling, but Qhull's precision is relative to the largest coordinate (it lifts
+    the points onto the paraboloid |x|^2, whose heights at an offset s carry round-off
+    ~1e-16 s^2): 5000 uniform points at an offset of 1e4 extents got densities wrong by 40 %,
+    and at 1e5 Qhull dropped points 0.02 apart. After this map only the differences x - c
+    remain, computed once in float64 (exact when the offset exceeds the extent, by
+    Sterbenz's lemma), so the input Qhull sees does not depend on where the set lies.
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    ext = float((hi - lo).max())
+    e = np.frexp(ext)[1] if ext > 0 else 0
+    return np.ldexp(points - 0.5 * (lo + hi), -e)
+
+
+_QHULL_OPTIONS = "Qbb Qc Qz Q12"   # scipy's default for D <= 4 (plus Qt, always added)
+
+
 def _qhull(points: np.ndarray) -> Triangulation:
-    tri = Delaunay(points)
-    dup = np.empty((0, 2), dtype=np.int64)
-    if len(tri.coplanar):
-        # Qhull's option Qc lists points it could not add as vertices; in a Delaunay
-        # tessellation those coincide (to round-off) with their nearest vertex.
-        dup = tri.coplanar[:, [0, 2]].astype(np.int64)
+    """Qhull on the normalised points (see :func:`normalise`).
+
+    Qhull's option Qc lists the points it could not add as vertices (within round-off of a
+    facet of the lifted hull). The points are distinct (dtfe.validate checks that exactly
+    before), so these are points closer to others than Qhull resolves at the set's dynamic
+    range; they are returned as ``dropped``, never read as duplicates. Measured (5000 uniform
+    points, after normalising): a lone pair is resolved down to 1e-12 of the extent and
+    dropped at 1e-13; a clump of 200 points 1e-6 of the extent across (nearest neighbours
+    1e-8 apart) loses 40 of them, since the lifted heights inside the clump differ by only the
+    square of its size. No other option set recovers them: without Qbb or Qz, or with Qx,
+    the same points are dropped, and Q0 (no merging) fails or, by Qhull's manual, gives
+    unchecked output; QJ would joggle the input. So they are reported (raise_dropped).
+    """
+    u = normalise(points)
+    tri = _qhull_call(u, _QHULL_OPTIONS)
+    dropped = tri.coplanar[:, [0, 2]].astype(np.int64) if len(tri.coplanar) else \
+        np.empty((0, 2), dtype=np.int64)
     return Triangulation(
         points=points,
         simplices=tri.simplices.astype(np.int64),
         neighbors=tri.neighbors.astype(np.int64),
         hull_vertices=np.unique(tri.convex_hull),
-        duplicates=dup,
+        dropped=dropped,
     )
+
+
+def _qhull_call(u, options):
+    try:
+        return Delaunay(u, qhull_options=options)
+    except QhullError as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ValueError(f"Qhull could not tessellate the {len(u)} points ({first}); they are "
+                         "distinct and span D dimensions, so this is a precision failure of "
+                         "Qhull: please report it with the input") from None
+
+
+def raise_dropped(dropped: np.ndarray, points: np.ndarray, names=None) -> None:
+    """Raise ValueError for points the tessellation left out: (point, nearest vertex) pairs.
+
+    ``names`` maps point indices to the particle indices of the message (periodic images to
+    their originals). The message gives the separations in units of the set's extent.
+    """
+    from .validate import indices_text
+    dropped = np.asarray(dropped).reshape(-1, 2)
+    r = np.sqrt(((points[dropped[:, 0]] - points[dropped[:, 1]]) ** 2).sum(axis=1))
+    ext = float((points.max(axis=0) - points.min(axis=0)).max())
+    who = dropped if names is None else np.asarray(names)[dropped]
+    k = int(np.argmin(r))
+    raise ValueError(f"particles {indices_text(np.unique(who[:, 0]))} are distinct but too close "
+                     f"to others for Qhull to resolve at this dynamic range, and were left out of "
+                     f"the tessellation (e.g. {int(who[k, 0])} is {r[k]:.2e} from {int(who[k, 1])},"
+                     f" {r[k] / ext:.1e} of the set's extent); merge such close particles "
+                     "(adding their masses) or move them apart")
 
 
 def cgal_available() -> bool:
@@ -112,11 +183,12 @@ def _cgal(points: np.ndarray) -> Triangulation:
     nbrs = data[pos:pos + m * (D + 1)].reshape(m, D + 1).astype(np.int64)
 
     if nv < n:
-        # CGAL merges coincident points silently; report them the way Qhull does.
-        pairs = np.array(sorted(cKDTree(points).query_pairs(0.0)), dtype=np.int64).reshape(-1, 2)
-        empty = np.empty((0, D + 1), dtype=np.int64)
-        return Triangulation(points=points, simplices=empty, neighbors=empty,
-                             hull_vertices=np.empty(0, dtype=np.int64), duplicates=pairs)
+        # CGAL merges coincident points silently. The input points are distinct (checked
+        # exactly before), so two of them became equal in the map to [1, 9.99]^D above: let
+        # Qhull tessellate them, or report them as too close to resolve.
+        warnings.warn("CGAL backend: input points closer than the map to CGAL's coordinates "
+                      "resolves; falling back to Qhull", RuntimeWarning, stacklevel=3)
+        return _qhull(points)
 
     # CGAL vertex k (1-based, 0 = infinite) -> our index, by nearest input point.
     dist, idx = cKDTree(u).query(coords, k=2)
@@ -133,6 +205,5 @@ def _cgal(points: np.ndarray) -> Triangulation:
     neighbors = cell_new[nbrs[finite]]
     hull = np.unique(vmap[cells[~finite]])
     hull = hull[hull >= 0]
-    dup = np.empty((0, 2), dtype=np.int64)
     return Triangulation(points=points, simplices=simplices, neighbors=neighbors,
-                         hull_vertices=hull, duplicates=dup)
+                         hull_vertices=hull, dropped=np.empty((0, 2), dtype=np.int64))

@@ -221,9 +221,11 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -
         t0 = time.perf_counter()
         tri = backends.triangulate(imgs.positions(jitter=True), backend)
         stats["time_tessellate"] = stats.get("time_tessellate", 0.0) + time.perf_counter() - t0
-        if len(tri.duplicates):
-            _raise_periodic_duplicates(tri.duplicates, imgs.orig)
+        if len(tri.dropped):
+            backends.raise_dropped(tri.dropped, pts, imgs.orig)
         S, nbr = tri.simplices, tri.neighbors
+        # the particles are distinct (checked exactly); an image x_j + k L can still equal
+        # a particle by round-off when the two are within an ulp of L across the seam
         same = coincident_vertices(pts, S)     # Qhull saw them apart by the perturbation
         if len(same):
             _raise_periodic_duplicates(same, imgs.orig)
@@ -363,8 +365,8 @@ def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c
         stats.setdefault("region_sizes", []).append(int(region.size))
         allpts = imgs.positions()
         local = backends.triangulate(imgs.positions(jitter=True)[region], backend)
-        if len(local.duplicates):
-            _raise_periodic_duplicates(region[local.duplicates], imgs.orig)
+        if len(local.dropped):
+            backends.raise_dropped(region[local.dropped], allpts, imgs.orig)
         LS = region[local.simplices]
         cand = np.flatnonzero((LS < n).any(axis=1))
         # only candidates in the offending region: centroid not inside a clean simplex

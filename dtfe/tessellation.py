@@ -19,7 +19,16 @@ still biased low where the sample itself ends.
 
 Degenerate input (lattices; cospherical vertices) is handled by merging cospherical simplices
 into Delaunay polytopes (dtfe.topology), so the result does not depend on Qhull's arbitrary
-split of such cells, and a lattice gets the exact density.
+split of such cells, and a lattice gets the exact density. Input that has no tessellation is
+refused with a ValueError before any is built: coincident positions (found exactly,
+dtfe.validate.check_distinct) and sets spanning fewer than D dimensions (all points in a plane
+in 3D or on a line in 2D; dtfe.validate.check_full_dimensional); so are points the backend
+cannot resolve from their neighbours (dtfe.backends.raise_dropped).
+
+Invariance: the estimates do not depend on where the set lies or on its length unit. Qhull
+sees the points centred and scaled to unit extent (dtfe.backends.normalise) and circumcentres
+are computed relative to the set, so translating an open set by up to 1e6 of its extents
+changes densities by round-off only, and scaling lengths by k scales them by k^-D.
 
 Units: whatever the positions and masses are in; rho in mass / length^D.
 """
@@ -65,6 +74,8 @@ class Tessellation:
             raise ValueError(f"unknown tessellation backend {backend!r}; valid names: "
                              f"{list(backends.BACKENDS)}")
         x, _, b = validate.particle_set(positions, None, box)
+        validate.check_distinct(x)
+        validate.check_full_dimensional(x, b)
         self.n, self.ndim = x.shape
         self.box = b
         self.backend = backend
@@ -72,15 +83,20 @@ class Tessellation:
         self.on_hull = np.zeros(self.n, dtype=bool)
         if b is None:
             tri = backends.triangulate(x, backend)
-            if len(tri.duplicates):
-                validate.raise_duplicates(tri.duplicates)
+            if len(tri.dropped):
+                backends.raise_dropped(tri.dropped, x)
             self.vertices = x
             self.origin = np.arange(self.n)
             self.simplices = tri.simplices
             self.neighbors = tri.neighbors
             self.on_hull[tri.hull_vertices] = True
-            vol, cen, r2, flat = simplex_geometry(self.vertices, self.simplices)
-            labels, _ = polytope_labels(x, self.simplices, self.neighbors, cen, r2, flat)
+            # Circumcentres from positions relative to the bounding-box centre: absolute ones
+            # at an offset s carry round-off ~1e-16 s, which would hide the cospherical cells
+            # that polytope_labels merges (tolerance 5e-11 of an edge). Volumes and the other
+            # geometry use edge vectors x_k - x_0 only, which need no shift.
+            local = x - 0.5 * (x.min(axis=0) + x.max(axis=0))
+            vol, cen, r2, flat = simplex_geometry(local, self.simplices)
+            labels, _ = polytope_labels(local, self.simplices, self.neighbors, cen, r2, flat)
         else:
             res = periodic_tessellation(x, b, backend)
             self.vertices = res.vertices

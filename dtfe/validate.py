@@ -4,15 +4,27 @@ Every check raises ``ValueError`` with a message that names the offending partic
 (the first few and the count) and says how to fix the input. Nothing here modifies its
 arguments: arrays are copied to contiguous float64 when they are not already.
 
-Duplicate positions are detected by each estimator from its own data structure (Qhull's
-"coplanar" points for DTFE, zero-distance neighbour pairs for SPH) so that the check costs
-nothing extra; both report through :func:`raise_duplicates`.
+Two checks look at the set as a whole and are shared so that DTFE and SPH say the same thing:
+:func:`check_distinct` finds exactly coincident positions by sorting the coordinate rows
+(O(N log N), never inferred from a tessellation's output), and :func:`check_full_dimensional`
+refuses sets that span fewer than D dimensions (all points on a plane in 3D, on a line in
+2D), from the singular values of the separations (O(N D^2)).
 """
 from __future__ import annotations
 
 import numpy as np
 
 _SHOW = 8  # how many offending indices a message lists
+
+#: A set counts as flat (spanning fewer than D dimensions) when the smallest singular value of
+#: its separations is at most FLAT_RTOL times the largest, i.e. when its thickness across the
+#: thinnest direction is below ~1e-10 of its extent. Measured on 5000 uniform points in a
+#: randomly tilted slab (Qhull after centring): the summed simplex volumes miss the hull volume
+#: by 4e-7 at a thickness ratio of 8e-11, by 1e-4 at 5e-12 and by 7e-3 at 9e-13, and Qhull
+#: fails outright below ~1e-13; a set rounded to double precision at an offset of 1e6 extents
+#: is flat to ~1e-10 at best. So below 1e-10 the set is a plane (line) to the precision that
+#: the tessellation can use, and the dimension it lacks carries no information.
+FLAT_RTOL = 1e-10
 
 
 def indices_text(idx) -> str:
@@ -95,6 +107,70 @@ def raise_duplicates(pairs) -> None:
     more = f" ... ({len(pairs)} pairs in all)" if len(pairs) > _SHOW else ""
     raise ValueError(f"particles {indices_text(idx)} have duplicate positions ({shown}{more});"
                      " merge duplicates (adding their masses) or displace them slightly")
+
+
+def find_duplicates(x: np.ndarray) -> np.ndarray:
+    """Pairs (i, j), i < j, of particles with identical coordinates, (K, 2) int64, sorted.
+
+    Exact comparison (``==`` per coordinate, so -0.0 equals 0.0) after a lexicographic sort of
+    the rows, O(N log N). In a group of k coincident particles the smallest index i is paired
+    with each of the k - 1 others.
+    """
+    n = len(x)
+    order = np.lexsort(x.T[::-1])
+    y = x[order]
+    same = (y[1:] == y[:-1]).all(axis=1)
+    if not same.any():
+        return np.empty((0, 2), dtype=np.int64)
+    run = np.concatenate(([0], np.cumsum(~same)))        # run id along the sorted order
+    start = np.flatnonzero(np.concatenate(([True], ~same)))
+    # lexsort is stable: the first row of a run is the run's smallest particle index
+    member = np.flatnonzero(np.concatenate(([False], same)))
+    pairs = np.stack([order[start[run[member]]], order[member]], axis=1).astype(np.int64)
+    return pairs[np.lexsort(pairs.T[::-1])]
+
+
+def check_distinct(x: np.ndarray) -> None:
+    """Raise ValueError (via :func:`raise_duplicates`) if two particles share a position."""
+    pairs = find_duplicates(x)
+    if len(pairs):
+        raise_duplicates(pairs)
+
+
+def check_full_dimensional(x: np.ndarray, box=None) -> None:
+    """Raise ValueError if the positions span fewer than D dimensions.
+
+    With d_j = x_j - x_0 (for a periodic box the minimum-image separation, each component
+    wrapped into [-L/2, L/2]) and s_1 >= ... >= s_D the singular values of the (N, D) matrix
+    of the d_j, the set spans r = #{k : s_k > FLAT_RTOL s_1} dimensions; r < D is refused.
+    Open sets: this is the affine rank of the points. Periodic boxes: a set flat along a
+    coordinate plane (all z equal: the images are parallel sheets one box apart, between
+    which every Delaunay cell stretches across the whole box) or on a diagonal plane such as
+    x = y, and sets on a line, have minimum-image separations in a subspace and are refused.
+    A plane that winds around the torus more often (normal (1, 2, 0) or steeper, in box units)
+    has images on parallel sheets L / |n| apart, like the planes of a lattice: such a layered
+    set has a well-defined (if anisotropic) tessellation and is not refused here.
+    """
+    n, D = x.shape
+    d = x - x[0]
+    if box is not None:
+        d -= box * np.rint(d / box)
+    s = np.linalg.svd(d, compute_uv=False)
+    if s[0] == 0.0:
+        return      # all particles coincide: check_distinct reports them
+    rank = int((s > FLAT_RTOL * s[0]).sum())
+    if rank == D:
+        return
+    where = "on one line" if rank == 1 else "in one plane"
+    if box is not None:
+        where += " (of the periodic box, by minimum-image separations)"
+    fix = ("pass a 2D set (e.g. positions[:, :2] for a set at constant z) or " if rank == 2
+           else "a set on a line is not supported (2D and 3D only): ")
+    raise ValueError(f"positions span only {rank} of {D} dimensions: all particles lie {where}, "
+                     f"the smallest singular value of their separations being {s[-1] / s[0]:.1e}"
+                     f" of the largest (flat below {FLAT_RTOL:.0e}); DTFE and SPH need particles "
+                     f"that fill all {D} dimensions: {fix}give the set an extent in every "
+                     "dimension")
 
 
 def particle_set(positions, masses=None, box=None, ndims=(2, 3)):

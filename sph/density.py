@@ -15,7 +15,13 @@ are derived from them (sph.neighbours.pairs_from_gather), so one tree walk serve
 the SPH Jacobian and the viscosity pairs (about 30 % faster than separate walks at N = 64000).
 
 Input checks go through dtfe.validate, so SPH and DTFE reject bad input with the same
-messages; duplicate positions are found as zero-distance candidates of the h solve.
+messages: coincident positions (found exactly, before the tree is built; the h solve's
+zero-distance candidates remain as a backstop) and sets spanning fewer than D dimensions,
+whose "density" in D dimensions has no meaning (a plane of particles in 3D has a surface
+density; the kernel sum would return a number that depends on N_nb).
+Translation: the tree and the kernel sums use only separations x_i - x_j (and positions
+relative to the bounding box for the Morton keys), so translating an open set changes
+nothing but round-off of those differences.
 Units: positions and h in one length unit, masses in one mass unit, rho in mass / length^D.
 """
 from __future__ import annotations
@@ -194,6 +200,8 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
     threads : worker threads (default: numba's thread count); results do not depend on it.
     """
     x, m, b, _ = _prepare(positions, masses, box)
+    validate.check_distinct(x)
+    validate.check_full_dimensional(x, b)
     n, ndim = x.shape
     _check_parameters(float(n_neighbours), float(rho_floor), m, ndim)
     Mr = float(m.mean() * n_neighbours)
@@ -209,13 +217,10 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
         volume = float(np.prod(b))
     else:
         ext = x.max(axis=0) - x.min(axis=0)
-        caps.append(SUPPORT * max(float(np.sqrt((ext ** 2).sum())), 1e-300))
-        volume = float(np.prod(ext[ext > 0])) if (ext > 0).all() else 0.0
+        caps.append(SUPPORT * float(np.sqrt((ext ** 2).sum())))
+        volume = float(np.prod(ext))    # > 0: the set spans D dimensions (checked above)
     R_cap = min(caps)
-    if volume > 0:
-        h_start = 0.5 * (Mr / (cvol * m.sum() / volume)) ** (1.0 / ndim)
-    else:  # a flat open set: start from a fraction of its extent and let the search grow
-        h_start = 0.05 * R_cap
+    h_start = 0.5 * (Mr / (cvol * m.sum() / volume)) ** (1.0 / ndim)
     h_start = min(h_start, R_cap / SUPPORT)
 
     if h_guess is None:
