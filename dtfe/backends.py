@@ -115,7 +115,9 @@ def raise_dropped(dropped: np.ndarray, points: np.ndarray, names=None) -> None:
     """Raise ValueError for points the tessellation left out: (point, nearest vertex) pairs.
 
     ``names`` maps point indices to the particle indices of the message (periodic images to
-    their originals). The message gives the separations in units of the set's extent.
+    their originals). The message names the dropped points and their nearest vertices (which
+    of a close pair Qhull drops is its choice) and gives the closest separation, also in units
+    of the set's extent.
     """
     from .validate import indices_text
     dropped = np.asarray(dropped).reshape(-1, 2)
@@ -123,9 +125,10 @@ def raise_dropped(dropped: np.ndarray, points: np.ndarray, names=None) -> None:
     ext = float((points.max(axis=0) - points.min(axis=0)).max())
     who = dropped if names is None else np.asarray(names)[dropped]
     k = int(np.argmin(r))
-    raise ValueError(f"particles {indices_text(np.unique(who[:, 0]))} are distinct but too close "
-                     f"to others for Qhull to resolve at this dynamic range, and were left out of "
-                     f"the tessellation (e.g. {int(who[k, 0])} is {r[k]:.2e} from {int(who[k, 1])},"
+    raise ValueError(f"particles {indices_text(np.unique(who))} are distinct but too close to "
+                     f"one another for Qhull to resolve at this dynamic range, and some were left "
+                     f"out of the tessellation (e.g. {int(who[k, 0])} is {r[k]:.2e} from "
+                     f"{int(who[k, 1])},"
                      f" {r[k] / ext:.1e} of the set's extent); merge such close particles "
                      "(adding their masses) or move them apart")
 

@@ -164,31 +164,144 @@ def test_volume_gradients_match_finite_differences(ndim):
     assert np.abs(G.sum(axis=0)).max() < 1e-15
 
 
-def test_open_density_matches_qhull_by_hand():
+def delaunay_reference(x, m):
+    """DTFE density of an open set computed independently of dtfe: the simplices are taken
+    from scipy's Qhull on positions relative to their mean, and *verified* to be the Delaunay
+    tessellation (every circumsphere empty, the simplices tile the convex hull), then
+    rho_i = (D+1) m_i / W_i with W_i summed by numpy (eq. 7.3-7.4); NaN on the hull."""
+    from scipy.spatial import ConvexHull, cKDTree
+    n, D = x.shape
+    y = x - x.mean(axis=0)
+    tri = Delaunay(y)
+    S = tri.simplices
+    E = y[S[:, 1:]] - y[S[:, :1]]
+    V = np.abs(np.linalg.det(E)) / (6.0 if D == 3 else 2.0)
+    # circumcentre c = p_0 + c' with 2 E c' = |e|^2 per edge
+    c = y[S[:, 0]] + np.linalg.solve(2.0 * E, (E ** 2).sum(axis=2)[..., None])[..., 0]
+    R = np.sqrt(((c - y[S[:, 0]]) ** 2).sum(axis=1))
+    d, _ = cKDTree(y).query(c)
+    spacing = (ConvexHull(y).volume / n) ** (1.0 / D)
+    # empty spheres: the nearest particle to each centre is at R, to round-off (measured
+    # -1.8e-15 (R + spacing)); a particle a Delaunay tessellation lacked would be inside by
+    # a fraction of a spacing
+    assert (d >= R - 1e-12 * (R + spacing)).all()
+    # the simplices tile the hull (measured 4e-16)
+    assert abs(V.sum() / ConvexHull(y).volume - 1.0) < 1e-12
+    W = np.bincount(S.ravel(), np.repeat(V, D + 1), minlength=n)
+    rho = (D + 1) * m / W
+    rho[np.unique(tri.convex_hull)] = np.nan
+    return rho
+
+
+@pytest.mark.parametrize("ndim", [2, 3])
+@pytest.mark.parametrize("offset", [0.0, 1e5])
+def test_open_density_matches_independent_delaunay(ndim, offset):
+    """Against the verified Delaunay tessellation of delaunay_reference (on the same rounded
+    points), at the origin and at an offset where the old Qhull call failed. Only the round-off
+    of the simplex volumes differs (explicit formula vs np.linalg.det, on other coordinates):
+    measured up to 5.3e-15 (2D), bound 1e-13. Before issue 10 the offset 1e5 raised a false
+    "duplicate positions" error in 2D and 3D."""
     rng = np.random.default_rng(1)
-    x = rng.random((500, 3))
-    m = 1.0 + rng.random(500)
-    tri = Delaunay(x)
-    E = x[tri.simplices[:, 1:]] - x[tri.simplices[:, :1]]
-    V = np.abs(np.linalg.det(E)) / 6.0
-    W = np.bincount(tri.simplices.ravel(), np.repeat(V, 4), minlength=500)
-    rho = dtfe.density(x, m)
-    inner = ~np.isin(np.arange(500), np.unique(tri.convex_hull))
-    assert np.allclose(rho[inner], 4 * m[inner] / W[inner], rtol=1e-13)
+    x = rng.random((1500, ndim)) + offset
+    m = 1.0 + rng.random(len(x))
+    rho, ref = dtfe.density(x, m), delaunay_reference(x, m)
+    assert (np.isnan(rho) == np.isnan(ref)).all()
+    ok = ~np.isnan(ref)
+    assert np.allclose(rho[ok], ref[ok], rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("ndim", [2, 3])
+@pytest.mark.parametrize("offset", [1e4, 1e5, 1e6])
+def test_rotated_lattice_far_from_origin(ndim, offset):
+    """Cospherical cells (a lattice rotated by 0.3 rad) are merged by comparing circumcentres
+    to 5e-11 of an edge (dtfe.topology): from absolute coordinates, whose round-off at 1e6 is
+    1e-10, densities of the translate differed by 50 % (2D) and 74 % (3D); from coordinates
+    relative to the set they agree to round-off. Bound 1e-9 (issue 10): at 1e6 in 3D a few
+    near-flat slivers (volume ~1e-10 of a cell) are merged in one frame and not in the other,
+    because the rounded points are cospherical only to ~1e-10 (measured 7.5e-10); elsewhere
+    measured 0 to 4e-16."""
+    c, s = np.cos(0.3), np.sin(0.3)
+    rot = np.eye(ndim)
+    rot[:2, :2] = [[c, -s], [s, c]]
+    x = lattice(10, ndim) @ rot.T
+    moved = x + offset
+    a, b = dtfe.density(moved, 1.0), dtfe.density(moved - offset, 1.0)
+    assert (np.isnan(a) == np.isnan(b)).all()
+    ok = ~np.isnan(b)
+    assert np.abs(a[ok] / b[ok] - 1.0).max() <= 1e-9
+
+
+@pytest.mark.parametrize("ndim", [2, 3])
+def test_open_lattice_exact_far_from_origin(ndim):
+    """A lattice at an exactly representable offset (2^20) keeps its exact interior density."""
+    x = lattice(8, ndim) + 2.0 ** 20
+    rho = dtfe.density(x, np.full(len(x), 1.0 / len(x)))
+    assert np.nanmax(np.abs(rho - 1.0)) < 1e-12
+
+
+def test_close_points_reported_for_what_they_are():
+    """Points Qhull cannot resolve are distinct: named as too close, not as duplicates."""
+    rng = np.random.default_rng(13)
+    x = rng.random((3000, 3))
+    x[17] = x[203] + np.array([1e-14, 0.0, 0.0])      # a lone pair below Qhull's 1e-13
+    with pytest.raises(ValueError, match=r"particles \[17, 203\] are distinct but too close") as e:
+        dtfe.density(x, 1.0)
+    assert "duplicate" not in str(e.value)
+    # a clump 1e-6 of the box across (neighbours 1e-8 apart): Qhull drops some of its points
+    x = rng.random((3000, 3))
+    x[:200] = 0.1 + 1e-6 * rng.random((200, 3))
+    for box in (None, 1.0):
+        with pytest.raises(ValueError, match="distinct but too close to one another") as e:
+            dtfe.density(x, 1.0, box=box)
+        assert "duplicate" not in str(e.value) and "\n" not in str(e.value)
 
 
 @pytest.mark.skipif(not dtfe.cgal_available(), reason="optional CGAL bindings not installed")
 @pytest.mark.parametrize("ndim", [2, 3])
-def test_cgal_backend_identical_densities(ndim):
-    rng = np.random.default_rng(12)
+@pytest.mark.parametrize("offset", [1e4, 1e6])
+def test_cgal_agrees_far_from_origin(ndim, offset):
+    """CGAL (exact predicates, its own isotropic map) and Qhull on the same translated set."""
+    rng = np.random.default_rng(14)
+    x = rng.random((3000, ndim)) + offset
+    m = rng.random(len(x)) + 0.5
+    a = dtfe.density(x, m, backend="qhull")
+    b = dtfe.density(x, m, backend="cgal")
+    assert (np.isnan(a) == np.isnan(b)).all()
+    ok = ~np.isnan(a)
+    assert np.allclose(a[ok], b[ok], rtol=1e-12, atol=0)
+
+
+@pytest.mark.skipif(not dtfe.cgal_available(), reason="optional CGAL bindings not installed")
+@pytest.mark.parametrize("ndim", [2, 3])
+def test_cgal_periodic_shift_and_scaling(ndim):
+    """The CGAL backend itself (no fallback to Qhull: warnings are errors) under a periodic
+    shift and a change of length unit by 1e6 and 1e-6. Both move every coordinate by its
+    rounding (1e-16 of the box, against spacings of 0.02 in 2D): measured up to 4.9e-14 (2D
+    shift) and 4.2e-14 (2D scaling), 8e-15 in 3D; bound 1e-12."""
+    import warnings
+    rng = np.random.default_rng(15)
     x = rng.random((3000, ndim))
-    m = rng.random(3000) + 0.5
-    for box in (None, 1.0):
-        a = dtfe.density(x, m, box=box, backend="qhull")
-        b = dtfe.density(x, m, box=box, backend="cgal")
-        ok = ~np.isnan(a)
-        assert (np.isnan(a) == np.isnan(b)).all()
-        assert np.allclose(a[ok], b[ok], rtol=1e-12)
+    m = rng.random(len(x)) + 0.5
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ref = dtfe.density(x, m, box=1.0, backend="cgal")
+        shifted = dtfe.density(np.mod(x + np.array([0.37, 0.81, 0.52])[:ndim], 1.0), m, box=1.0,
+                               backend="cgal")
+        assert np.allclose(shifted, ref, rtol=1e-12, atol=0)
+        for k in (1e-6, 1e6):
+            big = dtfe.density(np.mod(k * x, k), m, box=k, backend="cgal")
+            assert np.allclose(big * k ** ndim, ref, rtol=1e-12, atol=0)
+
+
+def test_find_duplicates_exact():
+    """Exact comparison: a triple, a pair with -0.0 = 0.0, and a near pair that is not one."""
+    x = np.random.default_rng(16).random((50, 3))
+    x[[9, 30, 4]] = x[4]
+    x[12] = [0.0, 0.5, 0.25]
+    x[40] = [-0.0, 0.5, 0.25]
+    x[20] = np.nextafter(x[21], 2.0)
+    from dtfe import validate
+    assert validate.find_duplicates(x).tolist() == [[4, 9], [4, 30], [12, 40]]
 
 
 def test_unknown_backend():

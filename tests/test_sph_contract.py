@@ -47,7 +47,8 @@ def test_h_and_f_order_and_seam_independent():
         np.testing.assert_allclose(getattr(est, a), getattr(ref, a), rtol=1e-12)
 
 
-@pytest.mark.parametrize("case", ["duplicate", "nan", "inf", "outside", "mass", "zero mass"])
+@pytest.mark.parametrize("case", ["duplicate", "nan", "inf", "outside", "mass", "zero mass",
+                                  "flat"])
 def test_same_messages_as_dtfe(case):
     rng = np.random.default_rng(2)
     x = rng.random((300, 3))
@@ -63,18 +64,17 @@ def test_same_messages_as_dtfe(case):
         x[99, 0] = 1.25
     elif case == "mass":
         m[7] = -1.0
-    else:
+    elif case == "zero mass":
         m[[8, 9]] = 0.0
+    else:
+        x[:, 2] = 0.5
     with pytest.raises(ValueError) as ours:
         sph.density(x, m, box=1.0)
     with pytest.raises(ValueError) as theirs:
         dtfe.density(x, m, box=1.0)
     if case == "duplicate":
-        # both report through dtfe.validate.raise_duplicates; the pairs listed are each
-        # estimator's own (dtfe may list a pair once per periodic image), the particles the same
+        # both find duplicates with dtfe.validate.check_distinct, before any tree or tessellation
         with pytest.raises(ValueError) as reference:
             validate.raise_duplicates([(17, 203), (40, 41)])
         assert str(ours.value) == str(reference.value)
-        assert str(ours.value).split("(")[0] == str(theirs.value).split("(")[0]
-    else:
-        assert str(ours.value) == str(theirs.value)
+    assert str(ours.value) == str(theirs.value)
