@@ -26,6 +26,7 @@ Tree = namedtuple("Tree", ["pos", "perm", "row_orig", "start", "end", "child", "
 
 _STACK = 256     # traversal stack; the tree is at most 64 levels deep
 _PRUNE = 1e-12   # relative slack on node pruning, so round-off never drops a particle
+_ROUND = 8 * 2.0 ** -53   # node half-widths padded by this times |x| (see _node_boxes)
 
 
 @njit(cache=True)
@@ -136,7 +137,15 @@ def _node_boxes(pos, perm, start, end, child):
             for a in range(ndim):
                 lo[node, a] = min(lo[c, a], lo[c + 1, a])
                 hi[node, a] = max(hi[c, a], hi[c + 1, a])
-    return 0.5 * (lo + hi), 0.5 * (hi - lo)
+    # The centre (lo + hi)/2 and half-width (hi - lo)/2 are rounded to the float grid at the
+    # coordinates, |x| ~ max(|lo|, |hi|), and a query adds one more rounding there (xq - centre);
+    # pad the half-width by _ROUND |x| so the box always contains its particles as seen by
+    # the pruning test. Without it a node can be pruned from a query it touches when |x| is
+    # large against the query radius (an open set 1e4-1e6 of its extent from the origin:
+    # 0.3-0.5 % of partners one ulp inside a support were missed, and a zero-radius query
+    # found 361 of 500 coincident pairs). The densities did not notice (W(2h) = 0).
+    pad = _ROUND * np.maximum(np.abs(lo), np.abs(hi))
+    return 0.5 * (lo + hi), 0.5 * (hi - lo) + pad
 
 
 @njit(cache=True)

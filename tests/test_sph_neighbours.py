@@ -105,3 +105,39 @@ def test_support_beyond_half_box_is_refused():
         sph.pairs(x, 0.3, box=1.0)
     with pytest.raises(ValueError, match="not finite and positive"):
         sph.neighbours(x, np.r_[np.ones(49) * 0.1, -1.0])
+
+
+@pytest.mark.parametrize("ndim", [2, 3])
+@pytest.mark.parametrize("offset", [1e4, 1e6])
+def test_pairs_far_from_origin_at_the_support_edge(ndim, offset):
+    """Node boxes are rounded to the float grid at the coordinates (1.2e-10 at 1e6), far
+    coarser than the pruning slack 1e-12 R: before their half-widths were padded
+    (sph.tree._node_boxes), partners placed one ulp inside the support of particles 1e4-1e6
+    from the origin were missed (measured: 8-16 of 3000 per case). Same criterion as the
+    tree: |dx|^2 < (2h)^2 on the same rounded coordinates."""
+    rng = np.random.default_rng(3)
+    n, h = 3000, 0.005
+    x = rng.random((n, ndim)) + offset
+    y = x.copy()
+    ax = rng.integers(0, ndim, n)
+    y[np.arange(n), ax] = np.nextafter(x[np.arange(n), ax] + 2 * h, -np.inf)
+    z = np.vstack([x, y])
+    inside = ((z[n:] - z[:n]) ** 2).sum(axis=1) < (2 * h) ** 2
+    assert inside.sum() > 0.9 * n
+    p = sph.pairs(z, h)
+    found = np.isin(np.arange(n) * 2 * n + np.arange(n, 2 * n), p.i * 2 * n + p.j)
+    np.testing.assert_array_equal(found, inside)
+
+
+def test_zero_radius_query_far_from_origin():
+    """The h solve's duplicate backstop (sph.smoothing.coincident) queries a radius of 1e-150;
+    at 1e4 from the origin it missed partners before node boxes were padded (measured: 361
+    of 500 coincident pairs found)."""
+    from sph import smoothing, tree
+    x = np.random.default_rng(0).random((20000, 3)) + 1e4
+    x[1::40] = x[0::40]
+    t = tree.build(x, None)
+    rows = np.flatnonzero(t.row_orig % 40 == 1)
+    found = np.sort(t.row_orig[np.array(smoothing.coincident(t, rows))], axis=1)
+    assert sorted(found[:, 0].tolist()) == list(range(0, 20000, 40))
+    assert (found[:, 1] == found[:, 0] + 1).all()
