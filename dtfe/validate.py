@@ -113,11 +113,17 @@ def find_duplicates(x: np.ndarray) -> np.ndarray:
     """Pairs (i, j), i < j, of particles with identical coordinates, (K, 2) int64, sorted.
 
     Exact comparison (``==`` per coordinate, so -0.0 equals 0.0) after a lexicographic sort of
-    the rows, O(N log N). In a group of k coincident particles the smallest index i is paired
-    with each of the k - 1 others.
+    the rows that share a first coordinate with another row, O(N log N). In a group of k
+    coincident particles the smallest index i is paired with each of the k - 1 others.
     """
-    n = len(x)
-    order = np.lexsort(x.T[::-1])
+    # fast path: coincident rows share their first coordinate, and in general position no
+    # two particles do (one float sort, ~4x cheaper than the full lexicographic sort)
+    first = np.sort(x[:, 0])
+    tie = first[1:] == first[:-1]
+    if not tie.any():
+        return np.empty((0, 2), dtype=np.int64)
+    cand = np.flatnonzero(np.isin(x[:, 0], first[1:][tie]))
+    order = cand[np.lexsort(x[cand].T[::-1])]
     y = x[order]
     same = (y[1:] == y[:-1]).all(axis=1)
     if not same.any():

@@ -294,12 +294,14 @@ def test_cgal_periodic_shift_and_scaling(ndim):
 
 
 def test_find_duplicates_exact():
-    """Exact comparison: a triple, a pair with -0.0 = 0.0, and a near pair that is not one."""
+    """Exact comparison: a triple, a pair with -0.0 = 0.0, and two pairs that are not (one
+    ulp apart; sharing only the first coordinate)."""
     x = np.random.default_rng(16).random((50, 3))
     x[[9, 30, 4]] = x[4]
     x[12] = [0.0, 0.5, 0.25]
     x[40] = [-0.0, 0.5, 0.25]
     x[20] = np.nextafter(x[21], 2.0)
+    x[25, 0] = x[26, 0]
     from dtfe import validate
     assert validate.find_duplicates(x).tolist() == [[4, 9], [4, 30], [12, 40]]
 
