@@ -21,10 +21,10 @@ _SHOW = 8  # how many offending indices a message lists
 #: thinnest direction is below ~1e-10 of its extent. Measured on 5000 uniform points in a
 #: randomly tilted slab (Qhull after centring), the summed simplex volumes and the convex
 #: hull's volume (both computed in double precision) differ by 4e-7 at a thickness ratio of
-#: 8e-11, by 1e-4 at 5e-12 and by 7e-3 at 9e-13, and Qhull fails outright below ~1e-13; a set
-#: rounded to double precision at an offset of 1e6 extents
-#: is flat to ~1e-10 at best. So below 1e-10 the set is a plane (line) to the precision that
-#: the tessellation can use, and the dimension it lacks carries no information.
+#: 8e-11, by 1e-4 at 5e-12 and by 7e-3 at 9e-13, and Qhull fails outright below ~1e-13; a
+#: plane rounded to double precision at an offset of 1e6 extents is flat to ~1e-10 at best.
+#: So below 1e-10 the set is a plane (line) to the precision that the tessellation can use,
+#: and the dimension it lacks carries no information.
 FLAT_RTOL = 1e-10
 
 
