@@ -7,7 +7,7 @@ import pytest
 import dtfe
 import sph
 from hydro.estimators import get_estimator
-from hydro.forces import Viscosity, pressure_acceleration
+from hydro.forces import Viscosity, hydro_forces, pressure_acceleration
 from hydro.ic import glass
 from hydro.particles import Particles
 from hydro.simulation import Simulation, SimulationError
@@ -152,6 +152,22 @@ def test_sph_energy_conserved_to_second_order_without_viscosity():
     assert errs[0] < 1e-7
 
 
+def _energy_rates(sim, viscosity):
+    """(dE_kin/dt, dE_th/dt) of the semi-discrete equations at the current state.
+
+    dE_kin/dt = sum_i m_i v_i . a_i; dE_th/dt = sum_j m_j [(P_j/rho_j^2) d rho_j/dt + du_j/dt]
+    with d rho_j/dt = sum_i (d rho_j/d x_i) . v_i (the Jacobian's own product) and du_j/dt the
+    viscous heating, recovered from the entropy rate as dA/dt rho^(gamma-1)/(gamma-1).
+    """
+    p, g = sim.particles, sim.gamma
+    rho = sim.dens.rho
+    f = hydro_forces(sim.dens, p.vel, p.mass, p.entropy, g, viscosity)
+    kin = p.mass * (p.vel * f.acc).sum(axis=1)
+    adiabatic = p.mass * f.pressure / rho**2 * sim.dens.jacobian.dot(p.vel)
+    heat = p.mass * f.dAdt * rho ** (g - 1.0) / (g - 1.0)
+    return kin, adiabatic + heat, heat
+
+
 def test_viscosity_converts_kinetic_to_thermal_energy():
     """Pi_ij heats exactly what it decelerates: total energy conserved in a strong shock."""
     n = 512
@@ -161,11 +177,24 @@ def test_viscosity_converts_kinetic_to_thermal_energy():
     p = Particles(x, v, 1.0 / n, 1e-6)
     sim = Simulation(p, "sph", box=1.0, viscosity=Viscosity())
     e0 = sim.energy()["total"]
+    sim.run(0.05)
+    # At fixed positions the equations conserve energy exactly: the viscous force removes
+    # sum_pairs Pi_ij v_ij.B_ij of kinetic energy per unit time and the pair heating returns
+    # it (half to each particle), and the pressure work equals the adiabatic change of u.
+    # Measured: zero to the last bit (|sum| / sum|terms| = 0 and 4e-17 for SPH and DTFE);
+    # bound 1e-13. Losing 2 % of the heating (a factor 0.49 for 1/2) leaves 2e-2.
+    kin_v, th_v, heat = _energy_rates(sim, Viscosity())
+    kin_0, th_0, _ = _energy_rates(sim, None)
+    kin_visc = kin_v.sum() - kin_0.sum()
+    assert heat.sum() > 0.1 * np.abs(kin_v).sum()    # a shock: the viscosity does work
+    assert abs(kin_visc + heat.sum()) < 1e-13 * heat.sum()
+    assert abs(kin_v.sum() + th_v.sum()) < 1e-13 * (np.abs(kin_v).sum() + np.abs(th_v).sum())
     sim.run(0.15)
     e = sim.energy()
     assert e["thermal"] > 0.2 * e0          # the shock has heated the gas
     # no NaN, positive entropies (checked every step by the simulation) and energy kept:
-    # the residual is the leapfrog error of the Courant-limited shock step (~1e-3 measured)
+    # the residual is the leapfrog error of the Courant-limited shock step (4.7e-3 measured,
+    # O(dt^2), so it does not resolve a small error in the heating; the rates above do)
     assert abs(e["total"] - e0) / e0 < 0.01
 
 

@@ -83,14 +83,38 @@ def test_disabled_effects_are_never_entered(tmp_path, monkeypatch):
     assert all(not isinstance(e, Spy) for e in runner.sim.effects)
 
 
-def test_cooling_scene_cools(tmp_path):
+def test_cooling_scene_cools(tmp_path, monkeypatch):
     r = S.load("two-phase-box-small", ["ic.n=512", "run.t_end='3 Myr'", "run.snapshot_every='1 Myr'"])
     runner = Runner(r, out=tmp_path, quiet=True)
+    sim = runner.sim
+    cooling = sim.effects[0]
+    seen = []                                   # (dt, rho) of every cooling call
+
+    def record(sim_, dt, sources=cooling.sources):
+        seen.append((dt, sim_.dens.rho.copy()))
+        sources(sim_, dt)
+    monkeypatch.setattr(cooling, "sources", record)
+    A0 = sim.particles.entropy.copy()
     runner.run()
-    T = runner.sim.particles.fields["Temperature"]
+    T = sim.particles.fields["Temperature"]
     # tcool(0.3 cm^-3, 1e4 K) = 0.43 Myr: after 3 Myr the gas has left 1e4 K for the
     # ~5000-8000 K end of the warm branch (hydro.ism equilibrium, see README)
     assert np.median(T) < 9000 and T.min() > 10
+    # The operator-split solution per particle: hydro.ism's implicit step over the same dt
+    # at the density the particle had, with the entropy constant in between (adiabatic).
+    # What the reference leaves out is the viscous heating of the kicks (|dA/A| <= 1e-5
+    # here). Measured max |T/T_ref - 1| = 3.9e-6; bound 3e-5. Cooling at 98 % of the rate
+    # gives 3.5e-3, at half the rate 11 % (median 7193 K against 6651 K).
+    from hydro.ism import implicit_step
+    from hydro.thermo import entropy_from_energy, specific_energy
+    u, g, A = sim.units, sim.gamma, A0
+    assert len(seen) == sim.step_count >= 3
+    for dt, rho in seen:
+        n_H = cooling.model.hydrogen_density(u.to_cgs(rho, "density"))
+        u0 = u.to_cgs(specific_energy(A, rho, g), "specific_energy")
+        T_ref, u1 = implicit_step(cooling.model, n_H, u.to_cgs(dt, "time"), u=u0)
+        A = entropy_from_energy(u.from_cgs(u1, "specific_energy"), rho, g)
+    assert np.abs(T / T_ref - 1.0).max() < 3e-5
     snaps = runner.snapshot_paths()
     assert len(snaps) == 4                              # t = 0, 1, 2, 3 Myr
     log = (tmp_path / "run.log").read_text()
