@@ -198,6 +198,133 @@ def test_viscosity_converts_kinetic_to_thermal_energy():
     assert abs(e["total"] - e0) / e0 < 0.01
 
 
+def test_viscosity_matches_direct_evaluation():
+    """Seed eqs. 3.2-3.5 and the signal velocity, evaluated pair by pair with numpy.
+
+    Brute-force pairs (all i < j with r_ij < 2 max(h_i, h_j), minimum image), the pair
+    vector B_ij = m_i m_j (W'(r, h_i) + W'(r, h_j))/2 e_ij, mu_ij, Pi_ij, the accelerations,
+    du/dt and v_sig against hydro_forces (viscous part = with minus without viscosity).
+    Same formulas, different summation order: measured agreement 1e-15 relative; bound
+    1e-12. A swapped h, a wrong sign or a missing 1/2 anywhere is an O(1) error.
+    """
+    rng = np.random.default_rng(11)
+    n = 300
+    x = clumpy(n, rng)
+    m = 0.5 + rng.random(n)
+    A = 0.5 + rng.random(n)
+    v = rng.standard_normal((n, 3))
+    gamma = 5.0 / 3.0
+    visc = Viscosity(alpha=0.7, beta=1.3, eta=0.1)
+    dens = get_estimator("sph").compute(x, m, np.ones(3))
+    fv = hydro_forces(dens, v, m, A, gamma, visc)
+    f0 = hydro_forces(dens, v, m, A, gamma, None)
+    rho, h = dens.rho, dens.h
+    c = np.sqrt(gamma * A * rho ** (gamma - 1.0))
+    i, j = np.triu_indices(n, 1)
+    dx = x[i] - x[j]
+    dx -= np.rint(dx)
+    r = np.sqrt((dx**2).sum(axis=1))
+    near = r < 2.0 * np.maximum(h[i], h[j])
+    i, j, dx, r = i[near], j[near], dx[near], r[near]
+    e = dx / r[:, None]
+    B = (m[i] * m[j] * 0.5 * (dW_dr(r, h[i]) + dW_dr(r, h[j])))[:, None] * e
+    vij = v[i] - v[j]
+    vr = (vij * dx).sum(axis=1)
+    hb = 0.5 * (h[i] + h[j])
+    mu = np.where(vr < 0, hb * vr / (r**2 + visc.eta**2 * hb**2), 0.0)
+    Pi = (-visc.alpha * mu * 0.5 * (c[i] + c[j]) + visc.beta * mu**2) / (0.5 * (rho[i] + rho[j]))
+    acc = np.zeros_like(x)
+    np.add.at(acc, i, -(Pi / m[i])[:, None] * B)
+    np.add.at(acc, j, (Pi / m[j])[:, None] * B)
+    heat = 0.5 * Pi * (vij * B).sum(axis=1)
+    dudt = np.bincount(i, heat / m[i], n) + np.bincount(j, heat / m[j], n)
+    vs = c[i] + c[j] - 3.0 * np.minimum(0.0, vr / r)
+    vsig = 2.0 * c
+    np.maximum.at(vsig, i, vs)
+    np.maximum.at(vsig, j, vs)
+    assert (mu < 0).sum() > 1000                         # plenty of approaching pairs
+    a_visc = fv.acc - f0.acc
+    assert np.abs(a_visc - acc).max() < 1e-12 * np.abs(acc).max()
+    du = fv.dAdt * rho ** (gamma - 1.0) / (gamma - 1.0)
+    assert np.abs(du - dudt).max() < 1e-12 * np.abs(dudt).max()
+    np.testing.assert_allclose(fv.vsig, vsig, rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("name", ["sph", "dtfe"])
+def test_viscosity_pairs_are_minimum_image_and_central(name):
+    """Each estimator's pairs: dx_ij = x_i - x_j wrapped to the nearest image (compared with
+    numpy's rint wrap, to round-off), and a central pair vector pointing from i to j
+    (B_ij . dx_ij = -|B_ij| |dx_ij|), so that B_ij . v_ij > 0 for approaching pairs and the
+    viscous heating is never negative. The set straddles the seam (a clump at the corner)."""
+    rng = np.random.default_rng(12)
+    x = np.mod(np.vstack([rng.random((300, 3)), 0.07 * rng.standard_normal((200, 3))]), 1.0)
+    m = 0.5 + rng.random(len(x))
+    pr = get_estimator(name).compute(x, m, np.ones(3)).pairs
+    dx = x[pr.i] - x[pr.j]
+    dx -= np.rint(dx)
+    assert np.abs(pr.dx - dx).max() < 1e-14
+    assert np.abs(pr.dx).max() <= 0.5
+    crosses = (np.abs(x[pr.i] - x[pr.j]) > 0.5).any(axis=1)
+    assert crosses.sum() > 100                           # many pairs wrap around the seam
+    r = np.sqrt((pr.dx**2).sum(axis=1))
+    b = np.sqrt((pr.vec**2).sum(axis=1))
+    cos = (pr.vec * pr.dx).sum(axis=1) / (r * np.maximum(b, 1e-300))
+    assert np.all(cos[b > 0] < -1.0 + 1e-12)
+
+
+def test_drift_wraps_into_the_box():
+    """x -> x + v dt mod L per side of a non-cubic box; a position that rounds to L goes to 0.
+
+    The forces of the first half kick are zeroed so that the drift is exactly x + v dt; the
+    lattice includes the plane x = 0, whose particles move by -1e-19 (below the rounding of
+    x mod L, which would give exactly L)."""
+    from hydro.ic import lattice
+    box = np.array([1.0, 0.5, 2.0])
+    x = lattice(10, box) - 0.5 * box / 10          # the lattice planes at 0, L/10, ...
+    v = np.array([-1e-17, 30.0, -70.0])
+    p = Particles(x.copy(), v, 1.0 / len(x), 1.0)
+    sim = Simulation(p, "sph", box=box, viscosity=None)
+    sim.compute()
+    sim.acc = np.zeros_like(sim.acc)
+    dt = 0.01
+    sim.step(dt)
+    assert ((p.pos >= 0) & (p.pos < box)).all()
+    np.testing.assert_array_equal(p.pos[:, 0], x[:, 0])   # -1e-19 is below the rounding
+    for d in (1, 2):
+        moved = p.pos[:, d] - (x[:, d] + v[d] * dt)
+        # an integer number of periods, to round-off
+        k = moved / box[d]
+        assert np.abs(k - np.rint(k)).max() < 1e-13
+        assert np.abs(np.rint(k)).max() >= 1                  # some particles did wrap
+
+
+def _dtfe_energy_drift(flip_correction, steps=40):
+    rng = np.random.default_rng(5)
+    n = 343
+    x = glass(n, 1.0, seed=3)
+    p = Particles(x, 0.3 * rng.standard_normal((n, 3)), 1.0 / n, 1.0)
+    sim = Simulation(p, "dtfe", box=1.0, flip_correction=flip_correction)
+    e0 = sim.energy()["total"]
+    worst = 0.0
+    for _ in range(steps):
+        sim.step()
+        worst = max(worst, abs(sim.energy()["total"] / e0 - 1.0))
+    return worst
+
+
+def test_flip_correction_keeps_dtfe_energy():
+    """Random motions at Mach ~0.4 in a DTFE glass: tessellation flips every step.
+
+    With the flip correction u stays continuous across a flip, and the energy error is the
+    integrator's (measured max 2.0e-4 over 40 steps, ~0.4 sound crossings; bound 6e-4).
+    Without it the flips pump energy in: 2.6e-2 (the control below). A correction with the
+    exponent gamma instead of gamma - 1 gives 4.8e-2, one that counts the old rate fully
+    instead of half (no trapezoid) 4.1e-3.
+    """
+    assert _dtfe_energy_drift(True) < 6e-4
+    assert _dtfe_energy_drift(False) > 1e-2
+
+
 def test_high_speed_seam_crossing_is_galilean():
     """A bulk flow at 20 sound speeds across the periodic seam leaves the gas unchanged."""
     n = 512

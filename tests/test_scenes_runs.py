@@ -161,6 +161,62 @@ def test_crashed_run_resumes_from_its_last_cadence_snapshot(tmp_path):
     assert len(resumed.snapshot_paths()) == 4                    # t = 0, 1, 2, 3 Myr
 
 
+def test_resume_restores_the_run_state(tmp_path):
+    """What --resume takes from the last snapshot is what the stopped run had in memory:
+    time, step count, the random generator's state (advanced here, as an effect drawing
+    random numbers would), the last accelerations, entropy rates and signal velocities."""
+    r = S.load("two-phase-box-small", ["ic.n=400", "run.t_end='4 Myr'",
+                                       "run.snapshot_every='10 Myr'"])
+    first = Runner(r, out=tmp_path, quiet=True)
+    first.sim.rng.random(17)
+    first.run(max_steps=2)
+    a = first.sim
+    b = Runner(r, out=tmp_path, resume=True, quiet=True).sim
+    assert b.t == a.t and b.step_count == a.step_count == 2
+    assert b.rng.bit_generator.state == a.rng.bit_generator.state
+    for name in ("acc", "dAdt", "vsig"):
+        np.testing.assert_array_equal(getattr(b.forces, name), getattr(a.forces, name))
+    np.testing.assert_array_equal(b.acc, a.acc)
+
+
+def test_snapshot_round_trip_is_exact(tmp_path):
+    """Every array written is read back bit for bit (float64 and int64 kept), with time,
+    box, units, parameters and state; gas and star particles in their own groups."""
+    from hydro.particles import GAS, STAR, Particles
+    rng = np.random.default_rng(3)
+    n_gas, n_star = 60, 15
+    n = n_gas + n_star
+    kind = np.where(np.arange(n) < n_gas, GAS, STAR)
+    p = Particles(rng.random((n, 3)) * 0.6, rng.standard_normal((n, 3)), rng.random(n) + 0.5,
+                  rng.random(n) + 1e-3, kind, 10**11 + 7919 * rng.permutation(n))
+    p.add_field("Temperature")[:] = 10 ** rng.uniform(1, 8, n)
+    p.add_field("ElectronFraction")[:] = rng.random(n)
+    gas_fields = {"Density": rng.random(n_gas), "Acceleration": rng.standard_normal((n_gas, 3))}
+    state = {"Step": 123, "RNG": np.random.default_rng(9).bit_generator.state,
+             "NextSnapshot": 0.1 + 1e-17 * 3}
+    params = {"scene": {"name": "round-trip"}, "run": {"t_end": 1.0 / 3.0}}
+    t = 1.0 / 3.0 + 1e-16
+    path = write_snapshot(tmp_path / "s.hdf5", p, t, [0.6, 0.6, 1.2], CODE, gas_fields,
+                          params, state)
+    snap = Snapshot(path)
+    q = snap.particles(field_names=["Temperature", "ElectronFraction"])
+    assert snap.time == t
+    np.testing.assert_array_equal(snap.box, [0.6, 0.6, 1.2])
+    for name in ("pos", "vel", "mass", "entropy", "kind", "ids"):
+        a, b = getattr(p, name), getattr(q, name)
+        assert b.dtype == a.dtype and np.array_equal(a, b), name
+    for name in ("Temperature", "ElectronFraction"):
+        assert q.fields[name].dtype == np.float64
+        assert np.array_equal(q.fields[name], p.fields[name]), name
+    for name, arr in gas_fields.items():
+        got = snap.gas(name)
+        assert got.dtype == arr.dtype and np.array_equal(got, arr), name
+    assert snap.state == state and snap.params == params
+    assert snap.units["Unit length in cgs (U_L)"] == CODE.length
+    assert snap.units["Unit mass in cgs (U_M)"] == CODE.mass
+    assert snap.units["Unit time in cgs (U_t)"] == CODE.time
+
+
 def test_snapshot_write_is_atomic(tmp_path, monkeypatch):
     from hydro.particles import Particles
     p = Particles(np.random.default_rng(0).random((50, 3)), 0.0, 1.0, 1.0)
