@@ -128,6 +128,8 @@ def _final(tmp, overrides, stop_after=None):
         runner.run(max_steps=stop_after)        # stops with a snapshot, like STOP or Ctrl-C
         runner2 = Runner(r, out=tmp, resume=True, quiet=True)
         runner2.run()
+        # the resumed run must have stepped on, else the comparison is of a snapshot only
+        assert runner2.sim.step_count > stop_after
         return runner2.sim.particles
     runner.run()
     return runner.sim.particles
@@ -138,7 +140,7 @@ def test_restart_is_bit_for_bit(tmp_path, estimator):
     ov = ["ic.n=400", "run.t_end='4 Myr'", "run.snapshot_every='10 Myr'",
           f"hydro.estimator='{estimator}'"]
     straight = _final(tmp_path / "straight", ov)
-    resumed = _final(tmp_path / "resumed", ov, stop_after=4)
+    resumed = _final(tmp_path / "resumed", ov, stop_after=2)   # of 3 steps to 4 Myr
     for name in ("pos", "vel", "entropy", "mass", "ids"):
         assert np.array_equal(getattr(straight, name), getattr(resumed, name)), name
     assert np.array_equal(straight.fields["Temperature"], resumed.fields["Temperature"])
