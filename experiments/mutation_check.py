@@ -1,0 +1,444 @@
+"""Mutation check of the hydro core: do the default tests notice small, plausible bugs?
+
+Each mutation below replaces one exact snippet of a core formula by a plausible bug (a
+factor 0.98 or 0.5, a wrong sign, a swapped index, a missing term, a dropped minimum image)
+and runs the tests expected to catch it. A mutation is *caught* if at least one of them fails.
+The script
+
+- checks first that every original snippet occurs exactly once (if the code changed, it stops
+  with the mutation's id: update the snippet),
+- runs the listed tests on the unmodified code (they must pass, else "caught" means nothing),
+- applies one mutation at a time, runs its tests in a subprocess
+  (``python -m pytest -x -q -p no:cacheprovider``), records caught / survived and the time,
+- restores the file (always: try/finally, also on Ctrl-C and SIGTERM) with its original
+  modification time, and checks ``git diff --quiet`` on it,
+- prints a markdown table (the README's "Mutation check" table) and exits 1 if any mutant
+  survived (2 if the code or the tests are not in the expected state).
+
+Numba. The core's kernels are compiled with ``cache=True``. numba keys its on-disk cache on
+the source file's (mtime, size), so the subprocesses use a dedicated cache directory
+(``--cache-dir``; the developer's ``__pycache__`` caches are never touched) and each mutated
+file gets a fresh, unique mtime: its kernels recompile. numba does not track calls across
+files, though: if a jitted function of the mutated file is imported by jitted code in another
+file (found by parsing the imports), that mutant runs with an empty cache directory of its own.
+Python's own bytecode cache is switched off in the subprocesses (PYTHONDONTWRITEBYTECODE) so a
+mutant never leaves a .pyc behind.
+
+    python experiments/mutation_check.py            # all mutations (about 10 minutes)
+    python experiments/mutation_check.py --list     # ids, formulas and catching tests
+    python experiments/mutation_check.py --only visc-heat --only cool-rate
+"""
+from __future__ import annotations
+
+import argparse
+import ast
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("dtfe", "sph", "hydro")
+
+CORE = "tests/test_hydro_core.py::"
+VALID = "tests/test_hydro_validation.py::"
+RUNS = "tests/test_scenes_runs.py::"
+
+
+@dataclass(frozen=True)
+class Mutation:
+    id: str
+    file: str          # relative to the repository root
+    formula: str       # what the snippet computes
+    original: str      # exact text, must occur once in the file
+    mutated: str
+    tests: tuple       # pytest node ids expected to catch it (any one failing is enough)
+    bug: str           # the deliberate error, for the table
+
+
+M = Mutation
+MUTATIONS = [
+    # --- the equation of motion (hydro/forces.py, hydro/jacobian.py) ------------------------
+    M("eom-mass", "hydro/forces.py", "EOM sum a_i = -(1/m_i) sum_j m_j P_j/rho_j^2 drho_j/dx_i",
+      "jacobian.transpose_dot(mass * P / rho**2)", "jacobian.transpose_dot(P / rho**2)",
+      (CORE + "test_generic_eom_with_sph_jacobian_is_springel_hernquist",), "m_j dropped"),
+    M("eom-index", "hydro/jacobian.py", "EOM sum: transpose product sum_j w_j drho_j/dx_i",
+      "out[i, d] += wj * vec[k, d]", "out[i, d] += w[i] * vec[k, d]",
+      (CORE + "test_generic_eom_with_sph_jacobian_is_springel_hernquist",), "w_i for w_j"),
+    # --- the SPH Jacobian (hydro/estimators/sph_estimator.py) and grad-h (sph/density.py) ---
+    M("sph-jac-h", "hydro/estimators/sph_estimator.py", "SPH Jacobian f_a m_b grad_b W(r_ab, h_a)",
+      "c = -f[a] * mass[b] * kernel_dr(r[k], h[a], ndim) / r[k]",
+      "c = -f[a] * mass[b] * kernel_dr(r[k], h[b], ndim) / r[k]",
+      (CORE + "test_generic_eom_with_sph_jacobian_is_springel_hernquist",), "h_b for h_a"),
+    M("sph-jac-f", "hydro/estimators/sph_estimator.py", "SPH Jacobian f_a m_b grad_b W(r_ab, h_a)",
+      "c = -f[a] * mass[b] * kernel_dr(r[k], h[a], ndim) / r[k]",
+      "c = -f[b] * mass[b] * kernel_dr(r[k], h[a], ndim) / r[k]",
+      (CORE + "test_generic_eom_with_sph_jacobian_is_springel_hernquist",), "f_b for f_a"),
+    M("sph-jac-diag", "hydro/estimators/sph_estimator.py",
+      "SPH Jacobian diagonal drho_a/dx_a = -sum_b drho_a/dx_b",
+      "diag[d] -= c * dx[k, d]", "diag[d] += c * dx[k, d]",
+      (CORE + "test_jacobian_rows_sum_to_zero",), "wrong sign"),
+    M("gradh-floor", "sph/density.py", "grad-h factor f = 1/(1 + h/(D (rho + rho_floor)) drho/dh)",
+      "f = 1.0 / (1.0 + h / (ndim * (rho + rho_floor)) * drho)",
+      "f = 1.0 / (1.0 + h / (ndim * rho) * drho)",
+      ("tests/test_sph_smoothing.py::test_f_matches_finite_difference_derivative",),
+      "rho_floor dropped"),
+    M("gradh-cap", "sph/density.py", "grad-h factor f = 1 where h is capped",
+      "f[status == smoothing.CAPPED] = 1.0", "f[status == smoothing.CAPPED] *= 1.0",
+      (VALID + "test_dense_blob_in_pressure_equilibrium[sph-viscosity0-None]",),
+      "reset dropped"),
+    # --- the DTFE Jacobian and pairs (hydro/estimators/dtfe_estimator.py) --------------------
+    M("dtfe-jac-coef", "hydro/estimators/dtfe_estimator.py",
+      "DTFE Jacobian -(rho_j^2/((D+1) m_j)) dW_j/dx_i",
+      "coef = -rho**2 / (D1 * mass)", "coef = -rho**2 / (D * mass)",
+      (CORE + "test_dtfe_jacobian_matches_finite_differences",), "D for D+1"),
+    M("dtfe-jac-degenerate", "hydro/estimators/dtfe_estimator.py",
+      "DTFE Jacobian in degenerate cells, weight (D+1)/k_P",
+      "np.repeat(D1 / kP[plab], reps)", "np.repeat(D / kP[plab], reps)",
+      (CORE + "test_lattice_start_runs_with_dtfe",), "D for D+1"),
+    M("dtfe-pair-image", "hydro/estimators/dtfe_estimator.py",
+      "DTFE viscosity pairs: minimum-image separation",
+      "dx -= box[d] * np.rint(dx / box[d])", "dx -= box[d] * np.floor(dx / box[d])",
+      (CORE + "test_viscosity_pairs_are_minimum_image_and_central[dtfe]",), "floor for rint"),
+    M("dtfe-pair-sign", "hydro/estimators/dtfe_estimator.py",
+      "DTFE pair vector B_ij = -|A_ij . e_ij| e_ij", "mag = -abs(proj)", "mag = abs(proj)",
+      (CORE + "test_viscosity_pairs_are_minimum_image_and_central[dtfe]",), "wrong sign"),
+    # --- artificial viscosity (hydro/forces.py, SPH pair vector) ----------------------------
+    M("visc-heat", "hydro/forces.py", "viscous heating du_i/dt = sum_j Pi_ij v_ij.B_ij / (2 m_i)",
+      "heat = 0.5 * Pi * vb", "heat = 0.49 * Pi * vb",
+      (CORE + "test_viscosity_converts_kinetic_to_thermal_energy",), "0.49 for 1/2"),
+    M("visc-hbar", "hydro/forces.py", "viscosity mu_ij with hbar = (h_i + h_j)/2",
+      "hb = 0.5 * (h[i] + h[j])", "hb = h[i]",
+      (CORE + "test_viscosity_matches_direct_evaluation",), "h_i for hbar"),
+    M("visc-beta", "hydro/forces.py", "viscosity Pi_ij = (-alpha mu cbar + beta mu^2)/rhobar",
+      "Pi = (-alpha * mu * 0.5 * (c[i] + c[j]) + beta * mu * mu)",
+      "Pi = (-alpha * mu * 0.5 * (c[i] + c[j]) - beta * mu * mu)",
+      (CORE + "test_viscosity_matches_direct_evaluation",), "wrong sign of beta term"),
+    M("visc-newton3", "hydro/forces.py", "viscous acceleration a_j += Pi_ij B_ij / m_j",
+      "acc[j, d] += f / mass[j]", "acc[j, d] += f / mass[i]",
+      (CORE + "test_momentum_conserved_over_100_steps[sph-512]",), "m_i for m_j"),
+    M("visc-vsig", "hydro/forces.py", "signal velocity c_i + c_j - 3 min(0, v_ij.e_ij)",
+      "vs = c[i] + c[j] - 3.0 * min(w, 0.0)", "vs = c[i] + c[j] - 3.0 * max(w, 0.0)",
+      (CORE + "test_viscosity_matches_direct_evaluation",), "max for min"),
+    M("visc-entropy", "hydro/forces.py", "entropy rate dA/dt = (gamma-1) rho^(1-gamma) du/dt",
+      "dAdt = (gamma - 1.0) * dudt / rho ** (gamma - 1.0)",
+      "dAdt = (gamma - 1.0) * dudt / rho ** gamma",
+      (CORE + "test_viscosity_converts_kinetic_to_thermal_energy",), "rho^-gamma"),
+    M("sph-pair-vector", "hydro/estimators/sph_estimator.py",
+      "SPH pair vector B_ij = m_i m_j grad_i Wbar_ij",
+      "0.5 * (kernel_dr(r[p], h[i], ndim) + kernel_dr(r[p], h[j], ndim))",
+      "0.5 * (kernel_dr(r[p], h[i], ndim) + kernel_dr(r[p], h[i], ndim))",
+      (CORE + "test_viscosity_matches_direct_evaluation",), "h_i for h_j"),
+    # --- the time step (hydro/simulation.py) ------------------------------------------------
+    M("kick", "hydro/simulation.py", "first half kick v += a dt/2",
+      "p.vel += 0.5 * dt * a_old", "p.vel += dt * a_old",
+      (CORE + "test_sph_energy_conserved_to_second_order_without_viscosity",), "full kick"),
+    M("kick-entropy", "hydro/simulation.py", "first half kick A += (dA/dt) dt/2",
+      "p.vel += 0.5 * dt * a_old\n        p.entropy += 0.5 * dt * self.forces.dAdt",
+      "p.vel += 0.5 * dt * a_old\n        p.entropy += 0.0 * dt * self.forces.dAdt",
+      (CORE + "test_viscosity_converts_kinetic_to_thermal_energy",), "entropy kick dropped"),
+    M("drift", "hydro/simulation.py", "drift x += v dt with the kicked velocity",
+      "p.pos += dt * p.vel", "p.pos += dt * (p.vel - 0.5 * dt * a_old)",
+      (CORE + "test_sph_energy_conserved_to_second_order_without_viscosity",),
+      "drift with the old velocity"),
+    M("wrap-box", "hydro/simulation.py", "periodic wrap x mod L per dimension",
+      "np.mod(p.pos, self.box, out=p.pos)", "np.mod(p.pos, self.box[0], out=p.pos)",
+      (CORE + "test_drift_wraps_into_the_box",), "L_x for every side"),
+    M("wrap-edge", "hydro/simulation.py", "periodic wrap: x mod L rounded up to L goes to 0",
+      "p.pos[p.pos >= self.box] = 0.0", "p.pos[p.pos > self.box] = 0.0",
+      (CORE + "test_drift_wraps_into_the_box",), "> for >="),
+    M("flip-exponent", "hydro/simulation.py",
+      "flip correction A *= (rho_pred/rho_new)^(gamma-1)",
+      "p.entropy *= np.exp((self.gamma - 1.0) * (ln_rho_pred - np.log(self.dens.rho)))",
+      "p.entropy *= np.exp(self.gamma * (ln_rho_pred - np.log(self.dens.rho)))",
+      (CORE + "test_flip_correction_keeps_dtfe_energy",), "gamma for gamma-1"),
+    M("flip-trapezoid", "hydro/simulation.py",
+      "flip correction ln rho_pred = ln rho_old + dt <drho/dt / rho> (trapezoid)",
+      "ln_rho_pred = np.log(old.rho) + 0.5 * dt * old.jacobian.dot(p.vel) / old.rho",
+      "ln_rho_pred = np.log(old.rho) + 1.0 * dt * old.jacobian.dot(p.vel) / old.rho",
+      (CORE + "test_flip_correction_keeps_dtfe_energy",), "full weight on the old rate"),
+    # --- cooling (hydro/effects/cooling.py, hydro/ism/integrate.py) -------------------------
+    M("cool-rate", "hydro/effects/cooling.py", "cooling update over the step dt (code -> s)",
+      'dt_s = sim.units.to_cgs(dt, "time")', 'dt_s = 0.5 * sim.units.to_cgs(dt, "time")',
+      (RUNS + "test_cooling_scene_cools",), "half the rate"),
+    M("cool-entropy", "hydro/effects/cooling.py", "cooling update A = (gamma-1) u1 / rho^(gamma-1)",
+      "p.entropy[:] = entropy_from_energy(u1_code, sim.dens.rho, sim.gamma)",
+      "p.entropy[:] = entropy_from_energy(u1_code, sim.dens.rho * 0.98, sim.gamma)",
+      (RUNS + "test_cooling_scene_cools",), "rho off by 2 %"),
+    M("ism-implicit", "hydro/ism/integrate.py", "backward Euler u1 = u0 + dt (Gamma - Lambda)/rho",
+      "c = dt / density_point(s[0], s[2], p)", "c = 0.5 * dt / density_point(s[0], s[2], p)",
+      ("tests/test_ism_integrate.py::test_small_dt_matches_explicit[0.3-10000.0]",),
+      "half the rate"),
+    # --- snapshots and resume (hydro/snapshot.py, hydro/run.py) -----------------------------
+    M("snap-write", "hydro/snapshot.py", "snapshot write: Velocities",
+      'g["Velocities"] = particles.vel[sel]',
+      'g["Velocities"] = particles.vel[sel].astype(np.float32)',
+      (RUNS + "test_snapshot_round_trip_is_exact",), "single precision"),
+    M("snap-read", "hydro/snapshot.py", "snapshot read: time",
+      'self.time = float(h["Time"])', 'self.time = float(np.float32(h["Time"]))',
+      (RUNS + "test_snapshot_round_trip_is_exact",), "single precision"),
+    M("snap-read-field", "hydro/snapshot.py", "snapshot read: per-particle fields of all types",
+      "fields[name] = np.concatenate([p[6][name] for p in self._parts])",
+      "fields[name] = self._parts[0][6][name]",
+      (RUNS + "test_snapshot_round_trip_is_exact",), "gas part only"),
+    M("resume-rng", "hydro/run.py", "resume: the random generator's state",
+      'sim.rng.bit_generator.state = snap.state["RNG"]',
+      "sim.rng = np.random.default_rng(sim.seed)",
+      (RUNS + "test_resume_restores_the_run_state",), "re-seeded instead of restored"),
+    M("resume-step", "hydro/run.py", "resume: the step count",
+      'sim.step_count = int(snap.state["Step"])', 'sim.step_count = int(snap.state["Step"]) + 1',
+      (RUNS + "test_resume_restores_the_run_state",), "off by one"),
+    M("resume-rates", "hydro/run.py", "resume: the entropy rates of the last step",
+      'dAdt=snap.gas("EntropyRate")', "dAdt=np.zeros(p.n)",
+      (RUNS + "test_restart_is_bit_for_bit[sph]",), "zeroed"),
+    # --- units (hydro/units.py) -------------------------------------------------------------
+    M("units-year", "hydro/units.py", "unit conversion: Julian year",
+      "YR = 3.15576e7", "YR = 3.1536e7",
+      ("tests/test_units.py::test_code_units_against_cgs_constants",), "365-day year"),
+    M("units-msun", "hydro/units.py", "unit conversion: solar mass (G in code units)",
+      "MSUN = 1.98841e33", "MSUN = 1.989e33",
+      ("tests/test_units.py::test_code_units_against_cgs_constants",), "old value"),
+    M("units-parse", "hydro/units.py", "unit parsing: powers in the denominator",
+      "sign = 1 if k == 0 else -1", "sign = 1",
+      ("tests/test_units.py::test_code_units_against_cgs_constants",), "km/s read as km s"),
+]
+
+
+# ------------------------------------------------------------------------------- numba
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    return ".".join(rel.parts[:-1] if rel.name == "__init__" else rel.parts)
+
+
+def _jitted_names(tree: ast.Module) -> set:
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef):
+            for d in node.decorator_list:
+                if "jit" in ast.unparse(d):
+                    out.add(node.name)
+    return out
+
+
+def jit_imported_elsewhere(rel: str) -> list:
+    """Files with jitted code that import the jitted functions (or the module) of ``rel``."""
+    path = ROOT / rel
+    src = path.read_text()
+    if "jit" not in src:
+        return []
+    names = _jitted_names(ast.parse(src))
+    mod = _module_name(path)
+    pkg, base = mod.rpartition(".")[0], mod.rpartition(".")[2]
+    users = []
+    for other in sorted(p for d in PACKAGES for p in (ROOT / d).rglob("*.py")):
+        if other == path:
+            continue
+        text = other.read_text()
+        if "jit" not in text:
+            continue
+        omod = _module_name(other)
+        opkg = omod if other.name == "__init__.py" else omod.rpartition(".")[0]
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    parts = opkg.split(".")
+                    parts = parts[:len(parts) - node.level + 1]
+                    src_mod = ".".join(parts + ([node.module] if node.module else []))
+                else:
+                    src_mod = node.module or ""
+                imported = {a.name for a in node.names}
+                if (src_mod == mod and (imported & names or "*" in imported)) or \
+                        (src_mod == pkg and base in imported):
+                    users.append(str(other.relative_to(ROOT)))
+            elif isinstance(node, ast.Import):
+                if any(a.name == mod for a in node.names):
+                    users.append(str(other.relative_to(ROOT)))
+    return sorted(set(users))
+
+
+# ------------------------------------------------------------------------------- running
+class Interrupted(Exception):
+    pass
+
+
+def _on_sigterm(signum, frame):
+    raise Interrupted(f"signal {signum}")
+
+
+def run_pytest(tests, cache_dir, timeout):
+    env = dict(os.environ)
+    env["NUMBA_CACHE_DIR"] = str(cache_dir)
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+    t0 = time.perf_counter()
+    try:
+        r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
+                           timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None, "", time.perf_counter() - t0
+    return r.returncode, r.stdout + r.stderr, time.perf_counter() - t0
+
+
+def check_snippets(mutations):
+    bad = []
+    for m in mutations:
+        text = (ROOT / m.file).read_text()
+        k = text.count(m.original)
+        if k != 1:
+            bad.append(f"  {m.id}: the snippet occurs {k} times in {m.file}:\n    {m.original!r}")
+        if m.original == m.mutated:
+            bad.append(f"  {m.id}: the mutation changes nothing")
+    if bad:
+        print("mutation_check: the code no longer matches these mutations (update them):\n"
+              + "\n".join(bad), file=sys.stderr)
+        sys.exit(2)
+
+
+def git_clean(rel) -> bool:
+    return subprocess.run(["git", "diff", "--quiet", "--", rel], cwd=ROOT).returncode == 0
+
+
+_used_mtimes = set()
+
+
+def apply_and_run(m, cache_dir, timeout):
+    path = ROOT / m.file
+    original = path.read_bytes()
+    st = os.stat(path)
+    text = original.decode()
+    fresh = jit_imported_elsewhere(m.file)
+    try:
+        path.write_bytes(text.replace(m.original, m.mutated).encode())
+        # a unique mtime, whole seconds away from the original's: numba's cache stamp
+        # (mtime, size) and Python's .pyc check (whole seconds) both see a new file
+        ns = max(time.time_ns(), st.st_mtime_ns + 2_000_000_000)
+        while ns in _used_mtimes or ns // 10**9 == st.st_mtime_ns // 10**9:
+            ns += 1_000_000_000
+        _used_mtimes.add(ns)
+        os.utime(path, ns=(st.st_atime_ns, ns))
+        if fresh:
+            with tempfile.TemporaryDirectory(prefix="mutant-numba-") as d:
+                rc, out, dt = run_pytest(m.tests, d, timeout)
+        else:
+            rc, out, dt = run_pytest(m.tests, cache_dir, timeout)
+    finally:
+        path.write_bytes(original)
+        os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+        if not git_clean(m.file):
+            print(f"mutation_check: {m.file} differs from git after restoring it (mutation "
+                  f"{m.id}); check it by hand", file=sys.stderr)
+            sys.exit(2)
+    return rc, out, dt, fresh
+
+
+def first_failure(out: str) -> str:
+    for line in out.splitlines():
+        if line.startswith("FAILED ") or line.startswith("ERROR "):
+            return line.split(" ", 1)[1].split(" - ")[0]
+    return ""
+
+
+def table(rows) -> str:
+    lines = ["| id | mutation | file: formula | catching test | result |",
+             "|---|---|---|---|---|"]
+    for m, result, failed, dt in rows:
+        test = failed or m.tests[0]
+        lines.append(f"| `{m.id}` | {m.bug} | `{m.file}`: {m.formula} | "
+                     f"`{test.split('::', 1)[1] if '::' in test else test}` | {result} ({dt:.0f} s) |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--list", action="store_true", help="list the mutations and exit")
+    ap.add_argument("--only", action="append", metavar="ID", help="run only this mutation (repeatable)")
+    ap.add_argument("--no-baseline", action="store_true",
+                    help="skip running the tests on the unmodified code first")
+    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant (default 900)")
+    ap.add_argument("--cache-dir", default=None,
+                    help="numba cache for the subprocesses (default: a fixed folder in the temp dir)")
+    args = ap.parse_args(argv)
+
+    ids = [m.id for m in MUTATIONS]
+    assert len(set(ids)) == len(ids), "duplicate mutation ids"
+    chosen = MUTATIONS
+    if args.only:
+        unknown = sorted(set(args.only) - set(ids))
+        if unknown:
+            ap.error(f"unknown mutation id(s) {unknown}; valid: {ids}")
+        chosen = [m for m in MUTATIONS if m.id in args.only]
+    if args.list:
+        for m in chosen:
+            print(f"{m.id:20s} {m.file}: {m.formula}\n{'':20s} {m.bug}: {m.original!r} -> "
+                  f"{m.mutated!r}\n{'':20s} caught by {', '.join(m.tests)}")
+        return 0
+    check_snippets(chosen)
+    dirty = [m.file for m in chosen if not git_clean(m.file)]
+    if dirty:
+        print(f"mutation_check: uncommitted changes in {sorted(set(dirty))}; commit or stash "
+              "them first (the files are restored from their current contents, and checked "
+              "against git)", file=sys.stderr)
+        return 2
+    cache_dir = Path(args.cache_dir) if args.cache_dir else \
+        Path(tempfile.gettempdir()) / f"dtfe-hydro-mutation-numba-{hashlib.sha1(str(ROOT).encode()).hexdigest()[:8]}"
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    t_start = time.perf_counter()
+
+    if not args.no_baseline:
+        tests = sorted({t for m in chosen for t in m.tests})
+        print(f"baseline: {len(tests)} tests on the unmodified code ...", flush=True)
+        rc, out, dt = run_pytest(tests, cache_dir, args.timeout * 2)
+        if rc != 0:
+            print(out[-4000:], file=sys.stderr)
+            print(f"mutation_check: the tests fail on the unmodified code (rc {rc}); fix that "
+                  "first", file=sys.stderr)
+            return 2
+        print(f"baseline passed in {dt:.0f} s", flush=True)
+
+    rows, survived = [], []
+    try:
+        for k, m in enumerate(chosen, 1):
+            rc, out, dt, fresh = apply_and_run(m, cache_dir, args.timeout)
+            failed = first_failure(out)
+            if rc is None:
+                result = "timeout"
+            elif rc in (1, 2):     # tests failed (1) or the mutant broke collection (2)
+                result = "caught"
+            elif rc == 0:
+                result = "survived"
+            else:
+                print(out[-3000:], file=sys.stderr)
+                print(f"mutation_check: pytest exit code {rc} for {m.id} (test ids wrong?)",
+                      file=sys.stderr)
+                return 2
+            if result != "caught":
+                survived.append(m.id)
+            rows.append((m, result, failed, dt))
+            note = f" [fresh numba cache: imported by {', '.join(fresh)}]" if fresh else ""
+            print(f"[{k}/{len(chosen)}] {m.id}: {result} in {dt:.0f} s "
+                  f"{('by ' + failed) if failed else ''}{note}", flush=True)
+    except (KeyboardInterrupt, Interrupted):
+        print("\ninterrupted; every file was restored", file=sys.stderr)
+        if rows:
+            print(table(rows))
+        return 130
+    print()
+    print(table(rows))
+    print(f"\n{len(rows) - len(survived)}/{len(rows)} mutants caught in "
+          f"{time.perf_counter() - t_start:.0f} s")
+    if survived:
+        print(f"survived or timed out: {', '.join(survived)}")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
