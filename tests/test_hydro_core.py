@@ -65,6 +65,41 @@ def test_dtfe_jacobian_matches_finite_differences():
     assert worst < 1e-6
 
 
+def test_sph_jacobian_matches_finite_differences():
+    """d rho_j / d x_i of the SPH estimator against central differences of sph.estimate's
+    density, with h re-solved at each displaced position (so the grad-h factor f_j is
+    tested too, independently of its formula). Unequal masses and a density floor.
+
+    eps = 1e-6: truncation ~eps^2 |d^3 rho/dx^3| ~ 1e-12 relative; the h solve (residual
+    1e-13) adds ~1e-13 / eps = 1e-7 of rho, i.e. ~1e-8 of the largest entry (~rho / h).
+    Measured worst 4.7e-10 of the row's largest entry; bound 1e-7. Dropping the floor from
+    f's denominator gives 1.4e-3, f = 1 (no grad-h term) 1.0.
+    """
+    rng = np.random.default_rng(6)
+    x = clumpy(300, rng)
+    m = 0.5 + rng.random(len(x))
+    floor = 0.05 * m.sum()
+    J = get_estimator("sph", rho_floor=floor).compute(x, m, np.ones(3)).jacobian
+    eps = 1e-6
+    worst = 0.0
+    for j in (0, 157):
+        row = slice(J.ptr[j], J.ptr[j + 1])
+        scale = np.abs(J.vec[row]).max()
+        for k in range(J.ptr[j], J.ptr[j + 1]):
+            i = J.col[k]
+            fd = np.empty(3)
+            for d in range(3):
+                xp, xm = x.copy(), x.copy()
+                xp[i, d] += eps
+                xm[i, d] -= eps
+                rp, rm = (sph.estimate(np.mod(y, 1), m, n_neighbours=50, box=1.0,
+                                       rho_floor=floor, neighbours=False).rho[j]
+                          for y in (xp, xm))
+                fd[d] = (rp - rm) / (2 * eps)
+            worst = max(worst, np.abs(fd - J.vec[k]).max() / scale)
+    assert worst < 1e-7
+
+
 def test_generic_eom_with_sph_jacobian_is_springel_hernquist():
     """The generic EOM with the SPH Jacobian equals a direct evaluation of seed eq. 2.7."""
     rng = np.random.default_rng(4)
