@@ -86,7 +86,8 @@ MUTATIONS = [
     M("gradh-floor", "sph/density.py", "grad-h factor f = 1/(1 + h/(D (rho + rho_floor)) drho/dh)",
       "f = 1.0 / (1.0 + h / (ndim * (rho + rho_floor)) * drho)",
       "f = 1.0 / (1.0 + h / (ndim * rho) * drho)",
-      ("tests/test_sph_smoothing.py::test_f_matches_finite_difference_derivative",),
+      (CORE + "test_sph_jacobian_matches_finite_differences",
+       "tests/test_sph_smoothing.py::test_f_matches_finite_difference_derivative"),
       "rho_floor dropped"),
     M("gradh-cap", "sph/density.py", "grad-h factor f = 1 where h is capped",
       "f[status == smoothing.CAPPED] = 1.0", "f[status == smoothing.CAPPED] *= 1.0",
@@ -337,20 +338,26 @@ def apply_and_run(m, cache_dir, timeout):
     return rc, out, dt, fresh
 
 
-def first_failure(out: str) -> str:
+def first_failure(out: str) -> tuple:
+    """(node id, exception name) of the first failure in pytest's short summary (-ra)."""
     for line in out.splitlines():
         if line.startswith("FAILED ") or line.startswith("ERROR "):
-            return line.split(" ", 1)[1].split(" - ")[0]
-    return ""
+            node, _, why = line.split(" ", 1)[1].partition(" - ")
+            why = why.strip()
+            if why.startswith("assert") or why.startswith("AssertionError"):
+                return node, "AssertionError"
+            return node, why.split(":")[0].split(" ")[0] or line.split(" ")[0]
+    return "", ""
 
 
 def table(rows) -> str:
     lines = ["| id | mutation | file: formula | catching test | result |",
              "|---|---|---|---|---|"]
-    for m, result, failed, dt in rows:
+    for m, result, (failed, why), dt in rows:
         test = failed or m.tests[0]
+        res = f"{result}: {why}" if why else result
         lines.append(f"| `{m.id}` | {m.bug} | `{m.file}`: {m.formula} | "
-                     f"`{test.split('::', 1)[1] if '::' in test else test}` | {result} ({dt:.0f} s) |")
+                     f"`{test.split('::', 1)[1] if '::' in test else test}` | {res} ({dt:.0f} s) |")
     return "\n".join(lines)
 
 
@@ -424,7 +431,8 @@ def main(argv=None) -> int:
             rows.append((m, result, failed, dt))
             note = f" [fresh numba cache: imported by {', '.join(fresh)}]" if fresh else ""
             print(f"[{k}/{len(chosen)}] {m.id}: {result} in {dt:.0f} s "
-                  f"{('by ' + failed) if failed else ''}{note}", flush=True)
+                  f"{('by ' + failed[0] + ' (' + failed[1] + ')') if failed[0] else ''}{note}",
+                  flush=True)
     except (KeyboardInterrupt, Interrupted):
         print("\ninterrupted; every file was restored", file=sys.stderr)
         if rows:
