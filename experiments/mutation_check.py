@@ -275,6 +275,7 @@ def run_pytest(tests, cache_dir, timeout):
     env = dict(os.environ)
     env["NUMBA_CACHE_DIR"] = str(cache_dir)
     env["PYTHONDONTWRITEBYTECODE"] = "1"
+    env["COLUMNS"] = "400"             # pytest's short summary keeps the exception then
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
     t0 = time.perf_counter()
