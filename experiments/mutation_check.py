@@ -107,7 +107,7 @@ MUTATIONS = [
       "dx -= box[d] * np.rint(dx / box[d])", "dx -= box[d] * np.floor(dx / box[d])",
       (CORE + "test_viscosity_pairs_are_minimum_image_and_central[dtfe]",), "floor for rint"),
     M("dtfe-pair-sign", "hydro/estimators/dtfe_estimator.py",
-      "DTFE pair vector B_ij = -|A_ij . e_ij| e_ij", "mag = -abs(proj)", "mag = abs(proj)",
+      "DTFE pair vector B_ij = -abs(A_ij . e_ij) e_ij", "mag = -abs(proj)", "mag = abs(proj)",
       (CORE + "test_viscosity_pairs_are_minimum_image_and_central[dtfe]",), "wrong sign"),
     # --- artificial viscosity (hydro/forces.py, SPH pair vector) ----------------------------
     M("visc-heat", "hydro/forces.py", "viscous heating du_i/dt = sum_j Pi_ij v_ij.B_ij / (2 m_i)",
