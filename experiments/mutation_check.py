@@ -24,7 +24,7 @@ file (found by parsing the imports), that mutant runs with an empty cache direct
 Python's own bytecode cache is switched off in the subprocesses (PYTHONDONTWRITEBYTECODE) so a
 mutant never leaves a .pyc behind.
 
-    python experiments/mutation_check.py            # all mutations (about 10 minutes)
+    python experiments/mutation_check.py            # all mutations (about 6 minutes)
     python experiments/mutation_check.py --list     # ids, formulas and catching tests
     python experiments/mutation_check.py --only visc-heat --only cool-rate
 """
