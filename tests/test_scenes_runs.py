@@ -83,14 +83,38 @@ def test_disabled_effects_are_never_entered(tmp_path, monkeypatch):
     assert all(not isinstance(e, Spy) for e in runner.sim.effects)
 
 
-def test_cooling_scene_cools(tmp_path):
+def test_cooling_scene_cools(tmp_path, monkeypatch):
     r = S.load("two-phase-box-small", ["ic.n=512", "run.t_end='3 Myr'", "run.snapshot_every='1 Myr'"])
     runner = Runner(r, out=tmp_path, quiet=True)
+    sim = runner.sim
+    cooling = sim.effects[0]
+    seen = []                                   # (dt, rho) of every cooling call
+
+    def record(sim_, dt, sources=cooling.sources):
+        seen.append((dt, sim_.dens.rho.copy()))
+        sources(sim_, dt)
+    monkeypatch.setattr(cooling, "sources", record)
+    A0 = sim.particles.entropy.copy()
     runner.run()
-    T = runner.sim.particles.fields["Temperature"]
+    T = sim.particles.fields["Temperature"]
     # tcool(0.3 cm^-3, 1e4 K) = 0.43 Myr: after 3 Myr the gas has left 1e4 K for the
     # ~5000-8000 K end of the warm branch (hydro.ism equilibrium, see README)
     assert np.median(T) < 9000 and T.min() > 10
+    # The operator-split solution per particle: hydro.ism's implicit step over the same dt
+    # at the density the particle had, with the entropy constant in between (adiabatic).
+    # What the reference leaves out is the viscous heating of the kicks (|dA/A| <= 1e-5
+    # here). Measured max |T/T_ref - 1| = 3.9e-6; bound 3e-5. Cooling at 98 % of the rate
+    # gives 3.5e-3, at half the rate 11 % (median 7193 K against 6651 K).
+    from hydro.ism import implicit_step
+    from hydro.thermo import entropy_from_energy, specific_energy
+    u, g, A = sim.units, sim.gamma, A0
+    assert len(seen) == sim.step_count >= 3
+    for dt, rho in seen:
+        n_H = cooling.model.hydrogen_density(u.to_cgs(rho, "density"))
+        u0 = u.to_cgs(specific_energy(A, rho, g), "specific_energy")
+        T_ref, u1 = implicit_step(cooling.model, n_H, u.to_cgs(dt, "time"), u=u0)
+        A = entropy_from_energy(u.from_cgs(u1, "specific_energy"), rho, g)
+    assert np.abs(T / T_ref - 1.0).max() < 3e-5
     snaps = runner.snapshot_paths()
     assert len(snaps) == 4                              # t = 0, 1, 2, 3 Myr
     log = (tmp_path / "run.log").read_text()
@@ -106,6 +130,8 @@ def _final(tmp, overrides, stop_after=None):
         assert runner.sim.t < 0.9 * runner.t_end
         runner2 = Runner(r, out=tmp, resume=True, quiet=True)
         runner2.run()
+        # the resumed run must have stepped on, else the comparison is of a snapshot only
+        assert runner2.sim.step_count > stop_after
         return runner2.sim.particles
     runner.run()
     return runner.sim.particles
@@ -116,7 +142,7 @@ def test_restart_is_bit_for_bit(tmp_path, estimator):
     ov = ["ic.n=400", "run.t_end='8 Myr'", "run.snapshot_every='10 Myr'",
           f"hydro.estimator='{estimator}'"]
     straight = _final(tmp_path / "straight", ov)
-    resumed = _final(tmp_path / "resumed", ov, stop_after=2)
+    resumed = _final(tmp_path / "resumed", ov, stop_after=2)   # of ~7 steps to 8 Myr
     for name in ("pos", "vel", "entropy", "mass", "ids"):
         assert np.array_equal(getattr(straight, name), getattr(resumed, name)), name
     assert np.array_equal(straight.fields["Temperature"], resumed.fields["Temperature"])
@@ -137,6 +163,62 @@ def test_crashed_run_resumes_from_its_last_cadence_snapshot(tmp_path):
     for name in ("pos", "vel", "entropy"):
         assert np.array_equal(getattr(straight, name), getattr(resumed.sim.particles, name)), name
     assert len(resumed.snapshot_paths()) == 4                    # t = 0, 1, 2, 3 Myr
+
+
+def test_resume_restores_the_run_state(tmp_path):
+    """What --resume takes from the last snapshot is what the stopped run had in memory:
+    time, step count, the random generator's state (advanced here, as an effect drawing
+    random numbers would), the last accelerations, entropy rates and signal velocities."""
+    r = S.load("two-phase-box-small", ["ic.n=400", "run.t_end='4 Myr'",
+                                       "run.snapshot_every='10 Myr'"])
+    first = Runner(r, out=tmp_path, quiet=True)
+    first.sim.rng.random(17)
+    first.run(max_steps=2)
+    a = first.sim
+    b = Runner(r, out=tmp_path, resume=True, quiet=True).sim
+    assert b.t == a.t and b.step_count == a.step_count == 2
+    assert b.rng.bit_generator.state == a.rng.bit_generator.state
+    for name in ("acc", "dAdt", "vsig"):
+        np.testing.assert_array_equal(getattr(b.forces, name), getattr(a.forces, name))
+    np.testing.assert_array_equal(b.acc, a.acc)
+
+
+def test_snapshot_round_trip_is_exact(tmp_path):
+    """Every array written is read back bit for bit (float64 and int64 kept), with time,
+    box, units, parameters and state; gas and star particles in their own groups."""
+    from hydro.particles import GAS, STAR, Particles
+    rng = np.random.default_rng(3)
+    n_gas, n_star = 60, 15
+    n = n_gas + n_star
+    kind = np.where(np.arange(n) < n_gas, GAS, STAR)
+    p = Particles(rng.random((n, 3)) * 0.6, rng.standard_normal((n, 3)), rng.random(n) + 0.5,
+                  rng.random(n) + 1e-3, kind, 10**11 + 7919 * rng.permutation(n))
+    p.add_field("Temperature")[:] = 10 ** rng.uniform(1, 8, n)
+    p.add_field("ElectronFraction")[:] = rng.random(n)
+    gas_fields = {"Density": rng.random(n_gas), "Acceleration": rng.standard_normal((n_gas, 3))}
+    state = {"Step": 123, "RNG": np.random.default_rng(9).bit_generator.state,
+             "NextSnapshot": 0.1 + 1e-17 * 3}
+    params = {"scene": {"name": "round-trip"}, "run": {"t_end": 1.0 / 3.0}}
+    t = 1.0 / 3.0 + 1e-16
+    path = write_snapshot(tmp_path / "s.hdf5", p, t, [0.6, 0.6, 1.2], CODE, gas_fields,
+                          params, state)
+    snap = Snapshot(path)
+    q = snap.particles(field_names=["Temperature", "ElectronFraction"])
+    assert snap.time == t
+    np.testing.assert_array_equal(snap.box, [0.6, 0.6, 1.2])
+    for name in ("pos", "vel", "mass", "entropy", "kind", "ids"):
+        a, b = getattr(p, name), getattr(q, name)
+        assert b.dtype == a.dtype and np.array_equal(a, b), name
+    for name in ("Temperature", "ElectronFraction"):
+        assert q.fields[name].dtype == np.float64
+        assert np.array_equal(q.fields[name], p.fields[name]), name
+    for name, arr in gas_fields.items():
+        got = snap.gas(name)
+        assert got.dtype == arr.dtype and np.array_equal(got, arr), name
+    assert snap.state == state and snap.params == params
+    assert snap.units["Unit length in cgs (U_L)"] == CODE.length
+    assert snap.units["Unit mass in cgs (U_M)"] == CODE.mass
+    assert snap.units["Unit time in cgs (U_t)"] == CODE.time
 
 
 def test_snapshot_write_is_atomic(tmp_path, monkeypatch):
