@@ -132,6 +132,7 @@ class UnitSystem:
 
 CODE = UnitSystem("kpc-Msun-km/s", KPC, MSUN, KM)
 NONE = UnitSystem("none", 1.0, 1.0, 1.0, G_override=1.0)
+G_CODE = CODE.G  # Newton's constant in code units, 4.30092e-6 kpc (km/s)^2 / Msun
 SYSTEMS = {"code": CODE, "kpc-msun-kms": CODE, "none": NONE}
 
 
@@ -204,6 +205,6 @@ def specific_energy_to_temperature(u, mu, gamma=5.0 / 3.0):
 
 __all__ = [
     "K_B", "M_P", "M_H", "G_CGS", "EV", "PC", "KPC", "MSUN", "YR", "MYR", "GYR", "KM",
-    "UnitSystem", "CODE", "NONE", "get_system", "parse_quantity",
+    "UnitSystem", "CODE", "NONE", "G_CODE", "get_system", "parse_quantity",
     "temperature_to_specific_energy", "specific_energy_to_temperature"
 ]
