@@ -158,9 +158,171 @@ def test_direct_thread_count_and_targets():
     assert np.array_equal(at, a1[[3, 9]])
 
 
+# ------------------------------------------------------------------------ tree
+
+def _errors(acc, pot, plummer):
+    acc_d, pot_d = plummer[3], plummer[4]
+    e = np.linalg.norm(acc - acc_d, axis=1) / np.linalg.norm(acc_d, axis=1)
+    ep = np.abs(pot / pot_d - 1)
+    return np.median(e), np.percentile(e, 99), np.median(ep)
+
+
+@pytest.fixture(scope="module")
+def plummer_tree(plummer):
+    x, m, eps = plummer[:3]
+    return gravity.Tree(x, m, eps)
+
+
+# Relative force errors |a_tree - a_direct| / |a_direct| on the N = 1e4 Plummer sphere (seed 0):
+# (walk, quadrupole, theta) -> bounds = measured (median, 99th percentile, median potential
+# error) x 1.5, rounded up. Measured:
+#   group    mono  0.3: 1.83e-4 9.45e-4 2.4e-5 | 0.5: 6.32e-4 3.39e-3 7.9e-5 | 0.7: 1.82e-3 9.74e-3 2.1e-4
+#   group    quad  0.3: 2.72e-5 1.11e-4 2.6e-6 | 0.5: 1.51e-4 7.91e-4 1.3e-5 | 0.7: 6.66e-4 3.34e-3 5.6e-5
+#   particle mono  0.3: 3.86e-4 2.05e-3 4.5e-5 | 0.5: 1.48e-3 7.98e-3 1.4e-4 | 0.7: 3.92e-3 2.26e-2 4.2e-4
+#   particle quad  0.3: 7.01e-5 3.16e-4 5.5e-6 | 0.5: 4.80e-4 2.32e-3 3.5e-5 | 0.7: 1.75e-3 8.69e-3 1.2e-4
+BH_BOUNDS = {
+    ("group", False): {0.3: (2.8e-4, 1.5e-3, 3.7e-5), 0.5: (9.5e-4, 5.1e-3, 1.2e-4),
+                       0.7: (2.8e-3, 1.5e-2, 3.2e-4)},
+    ("group", True): {0.3: (4.1e-5, 1.7e-4, 4e-6), 0.5: (2.3e-4, 1.2e-3, 2e-5),
+                      0.7: (1.0e-3, 5.0e-3, 8.4e-5)},
+    ("particle", False): {0.3: (5.8e-4, 3.1e-3, 6.8e-5), 0.5: (2.3e-3, 1.2e-2, 2.1e-4),
+                          0.7: (5.9e-3, 3.4e-2, 6.3e-4)},
+    ("particle", True): {0.3: (1.1e-4, 4.8e-4, 8.3e-6), 0.5: (7.2e-4, 3.5e-3, 5.3e-5),
+                         0.7: (2.7e-3, 1.3e-2, 1.8e-4)},
+}
+
+
+@pytest.mark.parametrize("walk", ["group", "particle"])
+def test_tree_barnes_hut_errors(plummer, plummer_tree, walk):
+    res = {}
+    for quad in (False, True):
+        for theta, bound in BH_BOUNDS[walk, quad].items():
+            acc, pot = plummer_tree.accelerations(theta=theta, quadrupole=quad, G=1.0, walk=walk)
+            res[quad, theta] = _errors(acc, pot, plummer)
+            assert all(v < b for v, b in zip(res[quad, theta], bound)), (quad, theta, res)
+    for quad in (False, True):
+        # errors grow with theta (roughly as theta^2 monopole, theta^3 quadrupole), and by more
+        # than the factor 1.5 that separates a bound from its measurement
+        for lo, hi in ((0.3, 0.5), (0.5, 0.7)):
+            assert all(2 * a < b for a, b in zip(res[quad, lo], res[quad, hi])), (quad, lo)
+    for theta in (0.3, 0.5, 0.7):
+        # quadrupoles cut the median force error by 2.2-6.7x at the same theta
+        assert all(2 * q < mo for q, mo in zip(res[True, theta], res[False, theta]))
+
+
+# eq. 2.2 with a_old from the theta = 0.5 walk; measured (median, 99th, median potential):
+#   group    mono  0.02: 1.85e-3 7.24e-3 4.2e-4 | 0.005: 1.02e-3 3.44e-3 3.2e-4
+#   group    quad  0.02: 7.90e-4 3.55e-3 1.0e-4 | 0.005: 4.12e-4 1.71e-3 4.6e-5
+#   particle mono  0.02: 6.55e-3 2.15e-2 6.0e-4 | 0.005: 2.70e-3 7.87e-3 5.3e-4
+#   particle quad  0.02: 3.50e-3 1.33e-2 1.8e-4 | 0.005: 1.52e-3 5.22e-3 9.3e-5
+REL_BOUNDS = {
+    ("group", False): {0.02: (2.8e-3, 1.1e-2, 6.3e-4), 0.005: (1.6e-3, 5.2e-3, 4.8e-4)},
+    ("group", True): {0.02: (1.2e-3, 5.4e-3, 1.6e-4), 0.005: (6.2e-4, 2.6e-3, 7e-5)},
+    ("particle", False): {0.02: (9.9e-3, 3.3e-2, 9e-4), 0.005: (4.1e-3, 1.2e-2, 8e-4)},
+    ("particle", True): {0.02: (5.3e-3, 2.0e-2, 2.7e-4), 0.005: (2.3e-3, 7.9e-3, 1.4e-4)},
+}
+
+
+@pytest.mark.parametrize("walk", ["group", "particle"])
+def test_tree_relative_criterion_errors(plummer, plummer_tree, walk):
+    for quad in (False, True):
+        a_old, _ = plummer_tree.accelerations(theta=0.5, quadrupole=quad, G=1.0, walk=walk)
+        res = {}
+        for alpha, bound in REL_BOUNDS[walk, quad].items():
+            acc, pot = plummer_tree.accelerations(alpha=alpha, a_old=a_old, quadrupole=quad,
+                                                  G=1.0, walk=walk)
+            res[alpha] = _errors(acc, pot, plummer)
+            assert all(v < b for v, b in zip(res[alpha], bound)), (quad, alpha, res)
+        # 4x smaller alpha: force errors down by 1.8-2.7x
+        assert all(1.5 * a < b for a, b in zip(res[0.005][:2], res[0.02][:2])), (quad, res)
+
+
+def test_relative_criterion_falls_back_to_barnes_hut(plummer_tree):
+    # Fi: without a previous acceleration (first step, |a_old| = 0) eq. 2.2 is replaced by BH
+    for walk in ("group", "particle"):
+        ref = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk)
+        a1 = plummer_tree.accelerations(theta=0.6, alpha=0.01, G=1.0, walk=walk)
+        a2 = plummer_tree.accelerations(theta=0.6, alpha=0.01, a_old=np.zeros(10000), G=1.0,
+                                        walk=walk)
+        for r in (a1, a2):
+            assert np.array_equal(r[0], ref[0]) and np.array_equal(r[1], ref[1])
+
+
+def test_tree_with_tiny_theta_is_the_direct_sum():
+    # theta = 1e-4 opens every node (l / d > 1e-4 for all pairs here), so the tree sums every
+    # pair with the spline kernel, in another order than direct: agreement to round-off.
+    # Softenings up to 0.3 (spacing ~0.1) exercise the softened pair path and the guards.
+    rng = np.random.default_rng(11)
+    n = 2000
+    x = rng.normal(size=(n, 3))
+    m = rng.uniform(0.0, 2.0, n)          # massless particles are allowed
+    eps = rng.uniform(0.0, 0.3, n)
+    acc_d, pot_d = gravity.direct(x, m, eps, G=1.3)
+    for walk in ("group", "particle"):
+        acc, pot = gravity.accelerations(x, m, eps, theta=1e-4, G=1.3, walk=walk)
+        scale = np.linalg.norm(acc_d, axis=1)
+        assert (np.linalg.norm(acc - acc_d, axis=1) / scale).max() < 1e-12
+        assert np.abs(pot / pot_d - 1).max() < 1e-12
+
+
+def test_multipole_truncation_order():
+    # A far cluster seen by a massless particle at distance D along a fixed direction: the
+    # accepted cluster node has relative error ~ (s/D)^2 with the monopole (quadrupole term
+    # missing) and ~ (s/D)^3 with the quadrupole (octupole missing). Fitted slopes of
+    # log(error) against log(D) over D = 8..64: measured -2.00 and -3.00 (bounds +-0.15).
+    rng = np.random.default_rng(5)
+    cluster = rng.random((60, 3)) * [1.0, 0.6, 0.3]     # anisotropic: a real quadrupole
+    mc = rng.uniform(0.5, 1.5, 60)
+    direction = np.array([0.48, 0.6, 0.64])
+    Ds = np.array([8.0, 16.0, 32.0, 64.0])
+    for quad, slope in ((False, -2.0), (True, -3.0)):
+        err = []
+        for D in Ds:
+            x = np.vstack([cluster, [cluster.mean(0) + D * direction]])
+            m = np.r_[mc, 0.0]
+            acc_d, _ = gravity.direct(x, m, 0.0, G=1.0, targets=[60])
+            acc, _ = gravity.accelerations(x, m, 0.0, theta=1.0, quadrupole=quad, G=1.0,
+                                           targets=[60], walk="particle")
+            err.append(np.linalg.norm(acc - acc_d) / np.linalg.norm(acc_d))
+        fit = np.polyfit(np.log(Ds), np.log(err), 1)[0]
+        assert abs(fit - slope) < 0.15, (quad, fit, err)
+
+
+@pytest.mark.parametrize("walk", ["group", "particle"])
+def test_tree_deterministic_and_targets(plummer, plummer_tree, walk):
+    a1, p1 = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk, n_threads=1)
+    a2, p2 = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk, n_threads=2)
+    assert np.array_equal(a1, a2) and np.array_equal(p1, p2)
+    idx = np.random.default_rng(2).choice(10000, 700, replace=False)
+    at, pt = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk, targets=idx)
+    assert np.array_equal(at, a1[idx]) and np.array_equal(pt, p1[idx])
+    # a rebuilt tree (same input) and the one-call wrapper give the same bits
+    x, m, eps = plummer[:3]
+    a3, p3 = gravity.accelerations(x, m, eps, theta=0.6, G=1.0, walk=walk, targets=idx)
+    assert np.array_equal(a3, at) and np.array_equal(p3, pt)
+    # relative criterion too
+    r1 = plummer_tree.accelerations(alpha=0.01, a_old=a1, G=1.0, walk=walk, n_threads=1)
+    r2 = plummer_tree.accelerations(alpha=0.01, a_old=a1, G=1.0, walk=walk, n_threads=2,
+                                    targets=idx)
+    assert np.array_equal(r1[0][idx], r2[0]) and np.array_equal(r1[1][idx], r2[1])
+
+
+def test_tree_momentum_and_code_units(plummer, plummer_tree):
+    # the default G is the code-units constant: forces scale by exactly G_CODE / 1
+    from hydro.units import G_CODE
+    a1, p1 = plummer_tree.accelerations(theta=0.5, G=1.0)
+    ac, pc = plummer_tree.accelerations(theta=0.5)
+    assert np.allclose(ac, G_CODE * a1, rtol=1e-15, atol=0)
+    # multipole forces are not pairwise symmetric: sum m a is the force error's net, small
+    # against sum m |a| (measured 1.6e-5 at theta = 0.5 with quadrupoles)
+    m = plummer[1]
+    net = np.abs((m[:, None] * a1).sum(0)).max() / (m[:, None] * np.abs(a1)).sum(0).max()
+    assert net < 1e-4
+
+
 # ------------------------------------------------------------------------ bad input
 
-@pytest.mark.parametrize("solver", ["direct"])
+@pytest.mark.parametrize("solver", ["direct", "accelerations"])
 def test_bad_input(solver):
     f = getattr(gravity, solver)
     x = np.random.default_rng(0).normal(size=(10, 3))
@@ -184,3 +346,22 @@ def test_bad_input(solver):
         f(x, 1.0, 0.1, targets=[0, 10])
     with pytest.raises(ValueError, match="boolean targets mask"):
         f(x, 1.0, 0.1, targets=np.ones(3, bool))
+
+
+def test_tree_bad_parameters():
+    x = np.random.default_rng(0).normal(size=(50, 3))
+    tree = gravity.Tree(x, 1.0, 0.01)
+    with pytest.raises(ValueError, match="theta must be finite and positive"):
+        tree.accelerations(theta=0.0)
+    with pytest.raises(ValueError, match="alpha must be finite and positive"):
+        tree.accelerations(alpha=-0.01, a_old=np.ones((50, 3)))
+    with pytest.raises(ValueError, match=r"a_old must have shape \(50, 3\)"):
+        tree.accelerations(alpha=0.01, a_old=np.ones((10, 3)))
+    with pytest.raises(ValueError, match=r"a_old of particles \[3\] is NaN"):
+        tree.accelerations(alpha=0.01, a_old=np.r_[np.ones(3), np.nan, np.ones(46)])
+    with pytest.raises(ValueError, match="a_old is given without alpha"):
+        tree.accelerations(a_old=np.ones((50, 3)))
+    with pytest.raises(ValueError, match="walk must be"):
+        tree.accelerations(walk="fast")
+    with pytest.raises(ValueError, match="leaf_size must be at least 1"):
+        gravity.Tree(x, 1.0, 0.01, leaf_size=0)
