@@ -1,0 +1,171 @@
+"""Force-error curves of the gravity tree (hydro.gravity) against direct summation.
+
+Results: (filled in from the default run below).
+
+Two particle sets of N (default 1e5) equal-mass particles (G = 1):
+
+- Plummer sphere, M = a = 1, softening eps = 1e-3;
+- exponential disk (mass 1, scale length 1, sech^2 scale height 0.1, R < 10) plus a Plummer
+  bulge (mass 0.2, a = 0.2), eps = 5e-3.
+
+For ``--n-err`` random targets the relative force error |a_tree - a_direct| / |a_direct| is
+measured (direct = hydro.gravity.direct with the same softening) for
+
+- Barnes-Hut, theta = 0.3 ... 1.0, group and particle walks, with and without quadrupoles;
+- the relative criterion (seed eq. 2.2) alpha = 0.05 ... 0.002, with a_old from the
+  theta = 0.5 walk (as the previous step would give it);
+
+as the median and 99th percentile over all targets, over the "centre" (the 10 % of targets
+nearest the centre; radius r for the Plummer sphere, cylindrical R for the disk) and over the
+"outskirts" (the outermost 10 %), with the mean number of interactions per particle. The
+thesis says eq. 2.2 gives smaller fractional errors in galaxy centres, where large forces
+cancel [L288, L292]; the centre/outskirts split shows whether that holds here.
+
+Writes experiments/output/gravity/gravity_errors.json and gravity_errors.png.
+
+    PYTHONPATH=. python experiments/gravity_errors.py [--n 100000] [--n-err 4000] [--threads 2]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hydro import gravity  # noqa: E402
+
+from plotting import save_figure  # noqa: E402
+
+OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "output", "gravity")
+THETAS = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0]
+ALPHAS = [0.05, 0.02, 0.01, 0.005, 0.002]
+
+
+def plummer_sphere(n, seed=0):
+    x = gravity.Plummer(1.0, 1.0, G=1.0).sample(n, seed=seed)
+    return x, np.full(n, 1.0 / n), 1e-3, np.linalg.norm(x, axis=1)
+
+
+def disk_and_bulge(n, seed=0):
+    rng = np.random.default_rng(seed)
+    nb = n // 6                                   # bulge 0.2 of 1.2 in mass
+    nd = n - nb
+    R = rng.gamma(2.0, 1.0, 4 * nd)               # Sigma ~ exp(-R): p(R) ~ R exp(-R)
+    R = R[R < 10.0][:nd]
+    ph = rng.uniform(0, 2 * np.pi, nd)
+    z = 0.1 * np.arctanh(rng.uniform(-1, 1, nd))  # rho ~ sech^2(z / 0.1)
+    disk = np.column_stack([R * np.cos(ph), R * np.sin(ph), z])
+    bulge = gravity.Plummer(0.2, 0.2, G=1.0).sample(nb, seed=seed + 1, r_max=5.0)
+    x = np.vstack([disk, bulge])
+    return x, np.full(n, 1.2 / n), 5e-3, np.hypot(x[:, 0], x[:, 1])
+
+
+def stats(acc, acc_ref, radius):
+    e = np.linalg.norm(acc - acc_ref, axis=1) / np.linalg.norm(acc_ref, axis=1)
+    lo, hi = np.quantile(radius, [0.1, 0.9])
+    out = {}
+    for name, sel in (("all", slice(None)), ("centre", radius <= lo), ("outskirts", radius >= hi)):
+        out[name] = {"median": float(np.median(e[sel])), "p99": float(np.percentile(e[sel], 99))}
+    return out
+
+
+def run_model(name, x, m, eps, radius, n_err, threads):
+    n = len(x)
+    idx = np.sort(np.random.default_rng(7).choice(n, min(n_err, n), replace=False))
+    acc_ref, _ = gravity.direct(x, m, eps, G=1.0, targets=idx, n_threads=threads)
+    tree = gravity.Tree(x, m, eps)
+    res = {"n": n, "eps": eps, "bh": [], "rel": []}
+    print(f"{name}: N = {n}, {idx.size} targets")
+    for walk in ("group", "particle"):
+        for quad in (False, True):
+            a_old = tree.accelerations(theta=0.5, quadrupole=quad, G=1.0, n_threads=threads,
+                                       walk=walk)[0]
+            for key, values in (("bh", THETAS), ("rel", ALPHAS)):
+                for v in values:
+                    kw = {"theta": v} if key == "bh" else {"alpha": v, "a_old": a_old}
+                    acc, _, cnt = tree.accelerations(quadrupole=quad, G=1.0, targets=idx,
+                                                     n_threads=threads, walk=walk,
+                                                     return_interactions=True, **kw)
+                    s = stats(acc, acc_ref, radius[idx])
+                    res[key].append({"walk": walk, "quadrupole": quad, "value": v,
+                                     "interactions": float(cnt.sum(axis=1).mean()), **s})
+                    print(f"  {walk:8s} {'quad' if quad else 'mono'} {key} {v:<6}"
+                          f" median {s['all']['median']:.2e} p99 {s['all']['p99']:.2e}"
+                          f"  centre {s['centre']['median']:.2e} outskirts "
+                          f"{s['outskirts']['median']:.2e}  {cnt.sum(axis=1).mean():7.0f} int.")
+    return res
+
+
+def _log_axes(ax, ticks=None):
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    if ticks is not None:
+        ax.xaxis.set_major_locator(FixedLocator(ticks))
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.grid(alpha=0.3, which="both")
+
+
+def plot(results, path):
+    fig, axes = plt.subplots(len(results), 3, figsize=(14, 4.2 * len(results)), squeeze=False)
+    styles = {("group", True): ("C0", "-"), ("group", False): ("C1", "-"),
+              ("particle", True): ("C0", "--"), ("particle", False): ("C1", "--")}
+    for row, (name, res) in zip(axes, results.items()):
+        for col, key, xlabel in ((0, "bh", r"opening angle $\theta$"),
+                                 (1, "rel", r"$\alpha$ (eq. 2.2)")):
+            ax = row[col]
+            for (walk, quad), (c, ls) in styles.items():
+                pts = [r for r in res[key] if r["walk"] == walk and r["quadrupole"] == quad]
+                v = [p["value"] for p in pts]
+                lab = f"{walk} {'quad' if quad else 'mono'}"
+                ax.plot(v, [p["all"]["median"] for p in pts], color=c, ls=ls, marker="o",
+                        ms=3, label=lab + " median")
+                ax.plot(v, [p["all"]["p99"] for p in pts], color=c, ls=ls, marker="^", ms=3,
+                        alpha=0.5, label=lab + " 99%")
+            _log_axes(ax, THETAS if key == "bh" else ALPHAS)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(r"$|\Delta a| / |a|$")
+            ax.set_title(f"{name}: {'Barnes-Hut' if key == 'bh' else 'relative criterion'}")
+            if col == 0:
+                ax.legend(fontsize=6, ncol=2)
+        # median error against the cost, centre vs outskirts, group walk with quadrupoles
+        ax = row[2]
+        for key, c in (("bh", "C0"), ("rel", "C3")):
+            pts = [r for r in res[key] if r["walk"] == "group" and r["quadrupole"]]
+            for part, ls in (("centre", "-"), ("outskirts", ":")):
+                ax.plot([p["interactions"] for p in pts], [p[part]["median"] for p in pts],
+                        color=c, ls=ls, marker="o", ms=3,
+                        label=f"{'BH' if key == 'bh' else 'eq. 2.2'} {part}")
+        _log_axes(ax)
+        ax.set_xlabel("interactions per particle")
+        ax.set_ylabel("median relative error")
+        ax.set_title(f"{name}: group walk, quadrupoles")
+        ax.legend(fontsize=7)
+    save_figure(fig, path)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=100000)
+    ap.add_argument("--n-err", type=int, default=4000)
+    ap.add_argument("--threads", type=int, default=None)
+    args = ap.parse_args(argv)
+    os.makedirs(OUT, exist_ok=True)
+    results = {}
+    for name, make in (("Plummer sphere", plummer_sphere), ("disk + bulge", disk_and_bulge)):
+        x, m, eps, radius = make(args.n)
+        results[name] = run_model(name, x, m, eps, radius, args.n_err, args.threads)
+    with open(os.path.join(OUT, "gravity_errors.json"), "w") as f:
+        json.dump(results, f, indent=1)
+    plot(results, os.path.join(OUT, "gravity_errors.png"))
+    print("wrote", OUT)
+
+
+if __name__ == "__main__":
+    main()
