@@ -348,11 +348,27 @@ def _groups(start, end, nxt, leaf, group_size):
     return gs[:ng].copy(), ge[:ng].copy()
 
 
+# node record for the group walk, one row of 16 float64 per node (two cache lines):
+R_COM, R_M, R_CEN, R_HL, R_L2, R_EPS, R_Q = 0, 3, 4, 7, 8, 9, 10
+
+
+def _records(M, com, q, emax, cen, side):
+    rec = np.zeros((M.size, 16))
+    rec[:, R_COM:R_COM + 3] = com.T
+    rec[:, R_M] = M
+    rec[:, R_CEN:R_CEN + 3] = cen.T
+    rec[:, R_HL] = 0.6 * side
+    rec[:, R_L2] = side * side
+    rec[:, R_EPS] = emax
+    rec[:, R_Q:R_Q + 6] = q.T
+    return rec
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def _group_lists(gs, ge, x, y, z, m, eps, aold, nxt, leaf, start, end, M, com, q, emax,
-                 cen, side, mode, theta2, alpha, G, nb, pbuf, fbuf):
+def _group_lists(gs, ge, x, y, z, m, eps, aold, nxt, leaf, start, end, rec, mode, theta2,
+                 alpha, G, quad, nb, pbuf, fbuf):
     """Interaction lists of one group (see Tree.accelerations, walk="group"): accepted nodes
-    into nb (com x, y, z, M, q 6), far particles (Newtonian for every member) into pb
+    into nb (com x, y, z, M, q 6), far particles (Newtonian for every member) into pbuf
     (x, y, z, m), near particles (possibly softened, the group's own included) into fbuf
     (x, y, z, m, eps, sorted index). Returns the three counts, or -1 counts if a buffer is
     too small (the caller enlarges it and asks again)."""
@@ -370,41 +386,44 @@ def _group_lists(gs, ge, x, y, z, m, eps, aold, nxt, leaf, start, end, M, com, q
             amin = min(amin, aold[j])
     rel = mode == MODE_REL and amin > 0.0
     arel = alpha * amin / G if rel else 0.0
+    cap_n, cap_p, cap_f = nb.shape[1], pbuf.shape[1], fbuf.shape[1]
     nl = 0
     npf = 0
     npn = 0
     node = 0
     while node < nn:
-        l = side[node]
-        hl = 0.6 * l
-        gx, gy, gz = com[0, node], com[1, node], com[2, node]
+        r = rec[node]
+        gx, gy, gz = r[0], r[1], r[2]
         d = max(lo0 - gx, gx - hi0, 0.0)
         d2 = d * d
         d = max(lo1 - gy, gy - hi1, 0.0)
         d2 += d * d
         d = max(lo2 - gz, gz - hi2, 0.0)
         d2 += d * d
-        cx, cy, cz = cen[0, node], cen[1, node], cen[2, node]
+        cx, cy, cz, hl, l2 = r[4], r[5], r[6], r[7], r[8]
         if (lo0 < cx + hl and hi0 > cx - hl and lo1 < cy + hl and hi1 > cy - hl
                 and lo2 < cz + hl and hi2 > cz - hl):
             opened = True
         elif rel:
-            if q.shape[0] == 6:
-                l2 = l * l
-                opened = M[node] * l2 * l2 > arel * d2 * d2 * d2
+            if quad:
+                opened = r[3] * l2 * l2 > arel * d2 * d2 * d2
             else:
-                opened = M[node] * l * l > arel * d2 * d2
+                opened = r[3] * l2 > arel * d2 * d2
         else:
-            opened = l * l > theta2 * d2
+            opened = l2 > theta2 * d2
         if not opened:
-            se = eg + emax[node]
+            se = eg + r[9]
             opened = d2 < se * se
         if not opened:
-            if nl >= nb.shape[1]:
+            if nl >= cap_n:
                 return -1, -1, -1
-            nb[0, nl], nb[1, nl], nb[2, nl], nb[3, nl] = gx, gy, gz, M[node]
-            for c in range(q.shape[0]):
-                nb[4 + c, nl] = q[c, node]
+            nb[0, nl] = gx
+            nb[1, nl] = gy
+            nb[2, nl] = gz
+            nb[3, nl] = r[3]
+            if quad:
+                for c in range(6):
+                    nb[4 + c, nl] = r[10 + c]
             nl += 1
             node = nxt[node]
         elif leaf[node]:
@@ -418,12 +437,15 @@ def _group_lists(gs, ge, x, y, z, m, eps, aold, nxt, leaf, start, end, M, com, q
                 s2 += d * d
                 se = eg + eps[j]
                 if s2 > se * se:
-                    if npf >= pbuf.shape[1]:
+                    if npf >= cap_p:
                         return -1, -1, -1
-                    pbuf[0, npf], pbuf[1, npf], pbuf[2, npf], pbuf[3, npf] = x[j], y[j], z[j], m[j]
+                    pbuf[0, npf] = x[j]
+                    pbuf[1, npf] = y[j]
+                    pbuf[2, npf] = z[j]
+                    pbuf[3, npf] = m[j]
                     npf += 1
                 else:
-                    if npn >= fbuf.shape[1]:
+                    if npn >= cap_f:
                         return -1, -1, -1
                     fbuf[0, npn], fbuf[1, npn], fbuf[2, npn] = x[j], y[j], z[j]
                     fbuf[3, npn], fbuf[4, npn], fbuf[5, npn] = m[j], eps[j], j
@@ -500,10 +522,8 @@ def _sum_far(xi, yi, zi, pb, npf):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _group_walk_range(g0, g1, groups, gstart, gend, active, x, y, z, m, eps, aold, nxt, leaf,
-                      start, end, M, com, q, emax, cen, side, mode, theta2, alpha, quad, G,
-                      acc, pot, counts):
+                      start, end, rec, mode, theta2, alpha, quad, G, acc, pot, counts):
     nq = 6 if quad else 0
-    qq = q if quad else q[:0]
     nb = np.empty((4 + nq, 4096))
     pbuf = np.empty((4, 4096))
     fbuf = np.empty((6, 1024))
@@ -511,8 +531,7 @@ def _group_walk_range(g0, g1, groups, gstart, gend, active, x, y, z, m, eps, aol
         gs, ge = gstart[groups[g]], gend[groups[g]]
         while True:
             nl, npf, npn = _group_lists(gs, ge, x, y, z, m, eps, aold, nxt, leaf, start, end,
-                                        M, com, qq, emax, cen, side, mode, theta2, alpha, G,
-                                        nb, pbuf, fbuf)
+                                        rec, mode, theta2, alpha, G, quad, nb, pbuf, fbuf)
             if nl >= 0:
                 break
             nb = np.empty((nb.shape[0], 2 * nb.shape[1]))
@@ -597,6 +616,7 @@ class Tree:
             raise ValueError(f"group_size must be at least 1; got {group_size}")
         self.group_size = int(group_size)
         self.group_start, self.group_end = _groups(start, end, nxt, leaf, self.group_size)
+        self._rec = _records(M, com, q, emax, cen, side)
 
     @property
     def n_nodes(self) -> int:
@@ -669,9 +689,8 @@ class Tree:
         cnt_s = np.zeros((n, 2), np.int64)
         parallel.run(_group_walk_range, groups.size, groups, self.group_start, self.group_end,
                      active, self.x, self.y, self.z, self.m, self.eps, aold, self.next,
-                     self.leaf, self.start, self.end, self.mass, self.com, self.quad,
-                     self.eps_max, self.centre, self.side, mode, theta * theta, alpha, quad, G,
-                     acc_s, pot_s, cnt_s, n_threads=n_threads)
+                     self.leaf, self.start, self.end, self._rec, mode, theta * theta, alpha,
+                     quad, G, acc_s, pot_s, cnt_s, n_threads=n_threads)
         if ret_cnt:
             return acc_s[tr], pot_s[tr], cnt_s[tr]
         return acc_s[tr], pot_s[tr]
