@@ -1,6 +1,32 @@
 """Force-error curves of the gravity tree (hydro.gravity) against direct summation.
 
-Results: (filled in from the default run below).
+Results of the default run (N = 1e5, 4000 targets; median / 99th percentile relative error):
+
+    Plummer            BH theta 0.5       BH theta 0.7       eq. 2.2 alpha 0.01
+    group quad         1.4e-4 / 6.0e-4    6.8e-4 / 3.3e-3    6.2e-4 / 2.5e-3
+    group mono         4.0e-4 / 2.6e-3    1.3e-3 / 7.2e-3    1.2e-3 / 4.5e-3
+    particle quad      3.1e-4 / 1.4e-3    1.3e-3 / 5.8e-3    1.9e-3 / 7.2e-3
+    particle mono      8.0e-4 / 5.2e-3    2.4e-3 / 1.4e-2    3.4e-3 / 1.1e-2
+    disk + bulge
+    group quad         3.1e-4 / 1.3e-3    1.2e-3 / 6.0e-3    7.7e-4 / 2.4e-3
+    group mono         5.2e-3 / 1.5e-2    1.3e-2 / 3.4e-2    4.5e-3 / 1.0e-2
+    particle quad      5.4e-4 / 1.9e-3    2.2e-3 / 8.8e-3    2.4e-3 / 8.2e-3
+    particle mono      6.9e-3 / 1.6e-2    1.7e-2 / 4.0e-2    7.6e-3 / 1.6e-2
+
+- Median errors grow with theta as theta^2.6-3.2 (monopole) and theta^3.8-4.1 (quadrupole),
+  fitted between 0.3 and 1.0, and with alpha as alpha^0.5-0.6; quadrupoles cut them 1.6-5x on
+  the Plummer sphere and 7-27x in the thin disk, whose flat nodes have large quadrupoles
+  (monopole-only BH errors there are largest in the outskirts: 1.0e-2 at theta 0.5, against
+  3.4e-4 with quadrupoles).
+- The particle walk with the monopole relative criterion at alpha = 0.01 (Fi's defaults,
+  gdgtol = 0.01 and usequad = .FALSE.) gives 3.4e-3 / 1.1e-2, as Fi itself did on this
+  Plummer sphere (3.3e-3 / 1.1e-2, measured earlier).
+- Centre vs outskirts (innermost / outermost 10 % of the targets): at equal or lower cost
+  eq. 2.2 beats BH in the centre, as the thesis says [L288, L292]: group walk with quadrupoles,
+  Plummer: BH theta 0.7 (1294 interactions) centre 1.5e-3, outskirts 3.6e-4; alpha 0.005 (856)
+  centre 9.1e-4, outskirts 1.7e-4. Disk: BH theta 0.7 (765) centre 1.1e-3, outskirts 1.6e-3;
+  alpha 0.005 (708) centre 7.1e-4, outskirts 3.3e-4. With either criterion the Plummer centre
+  errors are the larger ones.
 
 Two particle sets of N (default 1e5) equal-mass particles (G = 1):
 
@@ -105,10 +131,10 @@ def run_model(name, x, m, eps, radius, n_err, threads):
 def _log_axes(ax, ticks=None):
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.xaxis.set_minor_formatter(NullFormatter())
     if ticks is not None:
         ax.xaxis.set_major_locator(FixedLocator(ticks))
         ax.xaxis.set_major_formatter(ScalarFormatter())
-        ax.xaxis.set_minor_formatter(NullFormatter())
     ax.grid(alpha=0.3, which="both")
 
 

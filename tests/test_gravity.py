@@ -251,9 +251,10 @@ def test_relative_criterion_falls_back_to_barnes_hut(plummer_tree):
 def test_tree_with_tiny_theta_is_the_direct_sum():
     # theta = 1e-4 opens every node (l / d > 1e-4 for all pairs here), so the tree sums every
     # pair with the spline kernel, in another order than direct: agreement to round-off.
-    # Softenings up to 0.3 (spacing ~0.1) exercise the softened pair path and the guards.
+    # Softenings up to 0.3 (spacing ~0.1) exercise the softened pair path and the guards;
+    # N = 5000 overflows the group walk's first 4096-entry particle buffer (regrowth path).
     rng = np.random.default_rng(11)
-    n = 2000
+    n = 5000
     x = rng.normal(size=(n, 3))
     m = rng.uniform(0.0, 2.0, n)          # massless particles are allowed
     eps = rng.uniform(0.0, 0.3, n)
