@@ -169,7 +169,8 @@ def scaling(ns, repeat, n_err):
         t, tb, acc, cnt = ours(x, m, repeat if n <= 3e5 else 1, 0.7, True)
         med, p99 = errors(acc, idx, acc_ref)
         rows.append({"n": n, "time_s": t, "build_s": tb, "rate": n / t, "median": med,
-                     "p99": p99, "direct_rate": direct_rate, "speedup_vs_direct": n / t / direct_rate,
+                     "p99": p99, "direct_rate": direct_rate,
+                     "speedup_vs_direct": n / t / direct_rate,
                      "nodes": cnt[0], "particles": cnt[1]})
         print(f"  N = {n:8d}  {t:7.3f} s (build {tb:.3f})  {n / t:9.3g} /s  median {med:.2e}  "
               f"p99 {p99:.2e}  {n / t / direct_rate:8.3g} x direct")

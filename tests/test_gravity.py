@@ -45,8 +45,9 @@ def test_softening_exactly_newtonian_beyond_support():
 
 
 def test_softening_force_is_minus_potential_derivative():
-    # a = -grad Phi = -G m (dp/dr) x / r, so f = (1/r) dp/dr; central differences with step 1e-6 H: truncation ~1e-12 relative away
-    # from the break points (the third derivative jumps at u = 1/2 and 1), round-off ~1e-10
+    # a = -grad Phi = -G m (dp/dr) x / r, so f = (1/r) dp/dr; central differences with step
+    # 1e-6 H: truncation ~1e-12 relative away from the break points (the third derivative
+    # jumps at u = 1/2 and 1), round-off ~1e-10
     u = np.array([0.05, 0.21, 0.37, 0.49, 0.51, 0.66, 0.8, 0.97, 1.3])
     r, d = u * H, 1e-6 * H
     dp = (softening.potential_factor(r + d, H) - softening.potential_factor(r - d, H)) / (2 * d)
@@ -56,7 +57,8 @@ def test_softening_force_is_minus_potential_derivative():
     for ub in (0.5, 1.0):
         lo, hi = ub * H * (1 - 1e-12), ub * H * (1 + 1e-12)
         assert abs(softening.force_factor(lo, H) / softening.force_factor(hi, H) - 1) < 1e-10
-        assert abs(softening.potential_factor(lo, H) / softening.potential_factor(hi, H) - 1) < 1e-10
+        p_lo, p_hi = softening.potential_factor(lo, H), softening.potential_factor(hi, H)
+        assert abs(p_lo / p_hi - 1) < 1e-10
 
 
 def test_self_potential_convention():
@@ -175,11 +177,11 @@ def plummer_tree(plummer):
 
 # Relative force errors |a_tree - a_direct| / |a_direct| on the N = 1e4 Plummer sphere (seed 0):
 # (walk, quadrupole, theta) -> bounds = measured (median, 99th percentile, median potential
-# error) x 1.5, rounded up. Measured:
-#   group    mono  0.3: 1.83e-4 9.45e-4 2.4e-5 | 0.5: 6.32e-4 3.39e-3 7.9e-5 | 0.7: 1.82e-3 9.74e-3 2.1e-4
-#   group    quad  0.3: 2.72e-5 1.11e-4 2.6e-6 | 0.5: 1.51e-4 7.91e-4 1.3e-5 | 0.7: 6.66e-4 3.34e-3 5.6e-5
-#   particle mono  0.3: 3.86e-4 2.05e-3 4.5e-5 | 0.5: 1.48e-3 7.98e-3 1.4e-4 | 0.7: 3.92e-3 2.26e-2 4.2e-4
-#   particle quad  0.3: 7.01e-5 3.16e-4 5.5e-6 | 0.5: 4.80e-4 2.32e-3 3.5e-5 | 0.7: 1.75e-3 8.69e-3 1.2e-4
+# error) x 1.5, rounded up. Measured at theta = 0.3 | 0.5 | 0.7:
+#   group    mono 1.83e-4 9.45e-4 2.4e-5 | 6.32e-4 3.39e-3 7.9e-5 | 1.82e-3 9.74e-3 2.1e-4
+#   group    quad 2.72e-5 1.11e-4 2.6e-6 | 1.51e-4 7.91e-4 1.3e-5 | 6.66e-4 3.34e-3 5.6e-5
+#   particle mono 3.86e-4 2.05e-3 4.5e-5 | 1.48e-3 7.98e-3 1.4e-4 | 3.92e-3 2.26e-2 4.2e-4
+#   particle quad 7.01e-5 3.16e-4 5.5e-6 | 4.80e-4 2.32e-3 3.5e-5 | 1.75e-3 8.69e-3 1.2e-4
 BH_BOUNDS = {
     ("group", False): {0.3: (2.8e-4, 1.5e-3, 3.7e-5), 0.5: (9.5e-4, 5.1e-3, 1.2e-4),
                        0.7: (2.8e-3, 1.5e-2, 3.2e-4)},

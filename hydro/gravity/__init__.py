@@ -23,5 +23,6 @@ from .potentials import NFW, CoredGaussian, Hernquist, Plummer, SphericalPotenti
 from .softening import force_factor, potential_factor, self_potential
 from .tree import Tree, accelerations
 
-__all__ = ["direct", "accelerations", "Tree", "NFW", "CoredGaussian", "Tabulated", "Plummer", "Hernquist",
+__all__ = ["direct", "accelerations", "Tree", "NFW", "CoredGaussian", "Tabulated", "Plummer",
+           "Hernquist",
            "SphericalPotential", "force_factor", "potential_factor", "self_potential"]
