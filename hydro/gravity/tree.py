@@ -231,16 +231,29 @@ def _node_moments(keys, x, y, z, m, eps, start, end, level, nxt, leaf, lo, side0
     return M, com, q, emax, cen, side
 
 
+# node record for the walks, one row of 16 float64 per node (two cache lines):
+R_COM, R_M, R_CEN, R_HL, R_L2, R_EPS, R_Q = 0, 3, 4, 7, 8, 9, 10
+
+
+def _records(M, com, q, emax, cen, side):
+    rec = np.zeros((M.size, 16))
+    rec[:, R_COM:R_COM + 3] = com.T
+    rec[:, R_M] = M
+    rec[:, R_CEN:R_CEN + 3] = cen.T
+    rec[:, R_HL] = 0.6 * side
+    rec[:, R_L2] = side * side
+    rec[:, R_EPS] = emax
+    rec[:, R_Q:R_Q + 6] = q.T
+    return rec
+
+
 MODE_BH, MODE_REL = 0, 1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _walk_range(k0, k1, trank, x, y, z, m, eps, aold, nxt, leaf, start, end, M, com, q,
-                emax, cen, side, mode, theta2, alpha, quad, G, acc, pot, counts):
+def _walk_range(k0, k1, trank, x, y, z, m, eps, aold, nxt, leaf, start, end, rec, mode,
+                theta2, alpha, quad, G, acc, pot, counts):
     nn = nxt.size
-    cx, cy, cz = cen[0], cen[1], cen[2]
-    gx, gy, gz = com[0], com[1], com[2]
-    qxx, qyy, qzz, qxy, qxz, qyz = q[0], q[1], q[2], q[3], q[4], q[5]
     for k in range(k0, k1):
         i = trank[k]
         xi, yi, zi, ei = x[i], y[i], z[i], eps[i]
@@ -254,37 +267,38 @@ def _walk_range(k0, k1, trank, x, y, z, m, eps, aold, nxt, leaf, start, end, M, 
         n_part = 0
         node = 0
         while node < nn:
-            l = side[node]
-            hl = 0.6 * l
-            dx = xi - gx[node]
-            dy = yi - gy[node]
-            dz = zi - gz[node]
+            hl, l2, Mn = rec[node, R_HL], rec[node, R_L2], rec[node, R_M]
+            dx = xi - rec[node, 0]
+            dy = yi - rec[node, 1]
+            dz = zi - rec[node, 2]
             r2 = dx * dx + dy * dy + dz * dz
-            if abs(xi - cx[node]) < hl and abs(yi - cy[node]) < hl and abs(zi - cz[node]) < hl:
+            if (abs(xi - rec[node, 4]) < hl and abs(yi - rec[node, 5]) < hl
+                    and abs(zi - rec[node, 6]) < hl):
                 opened = True
             elif rel:
                 if quad:
-                    l2 = l * l
-                    opened = M[node] * l2 * l2 > arel * r2 * r2 * r2
+                    opened = Mn * l2 * l2 > arel * r2 * r2 * r2
                 else:
-                    opened = M[node] * l * l > arel * r2 * r2
+                    opened = Mn * l2 > arel * r2 * r2
             else:
-                opened = l * l > theta2 * r2
+                opened = l2 > theta2 * r2
             if not opened:
-                se = ei + emax[node]
+                se = ei + rec[node, R_EPS]
                 opened = r2 < se * se
             if not opened:
                 ir2 = 1.0 / r2
                 ir = np.sqrt(ir2)
-                mr3 = M[node] * ir * ir2
-                ph -= M[node] * ir
+                mr3 = Mn * ir * ir2
+                ph -= Mn * ir
                 fx = -mr3 * dx
                 fy = -mr3 * dy
                 fz = -mr3 * dz
                 if quad:
-                    qdx = qxx[node] * dx + qxy[node] * dy + qxz[node] * dz
-                    qdy = qxy[node] * dx + qyy[node] * dy + qyz[node] * dz
-                    qdz = qxz[node] * dx + qyz[node] * dy + qzz[node] * dz
+                    qxx, qyy, qzz = rec[node, 10], rec[node, 11], rec[node, 12]
+                    qxy, qxz, qyz = rec[node, 13], rec[node, 14], rec[node, 15]
+                    qdx = qxx * dx + qxy * dy + qxz * dz
+                    qdy = qxy * dx + qyy * dy + qyz * dz
+                    qdz = qxz * dx + qyz * dy + qzz * dz
                     dqd = dx * qdx + dy * qdy + dz * qdz
                     ir5 = ir * ir2 * ir2
                     ph -= 0.5 * dqd * ir5
@@ -349,22 +363,6 @@ def _groups(start, end, nxt, leaf, group_size):
     return gs[:ng].copy(), ge[:ng].copy()
 
 
-# node record for the group walk, one row of 16 float64 per node (two cache lines):
-R_COM, R_M, R_CEN, R_HL, R_L2, R_EPS, R_Q = 0, 3, 4, 7, 8, 9, 10
-
-
-def _records(M, com, q, emax, cen, side):
-    rec = np.zeros((M.size, 16))
-    rec[:, R_COM:R_COM + 3] = com.T
-    rec[:, R_M] = M
-    rec[:, R_CEN:R_CEN + 3] = cen.T
-    rec[:, R_HL] = 0.6 * side
-    rec[:, R_L2] = side * side
-    rec[:, R_EPS] = emax
-    rec[:, R_Q:R_Q + 6] = q.T
-    return rec
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
 def _group_lists(gs, ge, x, y, z, m, eps, aold, nxt, leaf, start, end, rec, mode, theta2,
                  alpha, G, quad, nb, pbuf, fbuf):
@@ -393,27 +391,27 @@ def _group_lists(gs, ge, x, y, z, m, eps, aold, nxt, leaf, start, end, rec, mode
     npn = 0
     node = 0
     while node < nn:
-        r = rec[node]
-        gx, gy, gz = r[0], r[1], r[2]
+        gx, gy, gz = rec[node, 0], rec[node, 1], rec[node, 2]
         d = max(lo0 - gx, gx - hi0, 0.0)
         d2 = d * d
         d = max(lo1 - gy, gy - hi1, 0.0)
         d2 += d * d
         d = max(lo2 - gz, gz - hi2, 0.0)
         d2 += d * d
-        cx, cy, cz, hl, l2 = r[4], r[5], r[6], r[7], r[8]
+        cx, cy, cz = rec[node, 4], rec[node, 5], rec[node, 6]
+        hl, l2 = rec[node, 7], rec[node, 8]
         if (lo0 < cx + hl and hi0 > cx - hl and lo1 < cy + hl and hi1 > cy - hl
                 and lo2 < cz + hl and hi2 > cz - hl):
             opened = True
         elif rel:
             if quad:
-                opened = r[3] * l2 * l2 > arel * d2 * d2 * d2
+                opened = rec[node, 3] * l2 * l2 > arel * d2 * d2 * d2
             else:
-                opened = r[3] * l2 > arel * d2 * d2
+                opened = rec[node, 3] * l2 > arel * d2 * d2
         else:
             opened = l2 > theta2 * d2
         if not opened:
-            se = eg + r[9]
+            se = eg + rec[node, 9]
             opened = d2 < se * se
         if not opened:
             if nl >= cap_n:
@@ -421,10 +419,10 @@ def _group_lists(gs, ge, x, y, z, m, eps, aold, nxt, leaf, start, end, rec, mode
             nb[0, nl] = gx
             nb[1, nl] = gy
             nb[2, nl] = gz
-            nb[3, nl] = r[3]
+            nb[3, nl] = rec[node, 3]
             if quad:
                 for c in range(6):
-                    nb[4 + c, nl] = r[10 + c]
+                    nb[4 + c, nl] = rec[node, 10 + c]
             nl += 1
             node = nxt[node]
         elif leaf[node]:
@@ -668,8 +666,7 @@ class Tree:
         pot_s = np.empty(nt)
         cnt_s = np.empty((nt, 2), np.int64)
         parallel.run(_walk_range, nt, trank, self.x, self.y, self.z, self.m, self.eps, aold,
-                     self.next, self.leaf, self.start, self.end, self.mass, self.com,
-                     self.quad, self.eps_max, self.centre, self.side, mode, theta * theta,
+                     self.next, self.leaf, self.start, self.end, self._rec, mode, theta * theta,
                      alpha_v, bool(quadrupole), G, acc_s, pot_s, cnt_s, n_threads=n_threads)
         acc = np.empty_like(acc_s)
         pot = np.empty_like(pot_s)
