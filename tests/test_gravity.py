@@ -194,6 +194,40 @@ BH_BOUNDS = {
 }
 
 
+def test_tree_structure():
+    # every node's cell holds its particles, and its moments equal the direct sums over them
+    rng = np.random.default_rng(4)
+    x = np.vstack([rng.normal(size=(3000, 3)), rng.normal(size=(1000, 3)) * 1e-3 + 2.0])
+    m = rng.uniform(0.1, 1.0, len(x))
+    eps = rng.uniform(0.0, 0.1, len(x))
+    t = gravity.Tree(x, m, eps, leaf_size=8, group_size=64)
+    assert t.n_nodes < 2 * len(x)
+    xs = np.column_stack([t.x, t.y, t.z])
+    assert np.array_equal(xs, x[t.order]) and np.array_equal(t.rank[t.order], np.arange(len(x)))
+    for k in range(t.n_nodes):
+        s, e = t.start[k], t.end[k]
+        p, w = xs[s:e], t.m[s:e]
+        assert np.all(np.abs(p - t.centre[:, k]) <= 0.5 * t.side[k] * (1 + 1e-9))
+        assert t.mass[k] == pytest.approx(w.sum(), rel=1e-13)
+        c = (w[:, None] * p).sum(0) / w.sum()
+        # round-off of sums of coordinates ~2: absolute 1e-15, not relative to the cell
+        assert np.allclose(t.com[:, k], c, rtol=0, atol=1e-14 * (1 + np.abs(c).max()))
+        d = p - c
+        Q = 3 * np.einsum("i,ia,ib->ab", w, d, d) - np.eye(3) * (w * (d * d).sum(1)).sum()
+        Qt = t.quad[:, k]
+        Qm = np.array([[Qt[0], Qt[3], Qt[4]], [Qt[3], Qt[1], Qt[5]], [Qt[4], Qt[5], Qt[2]]])
+        scale = w.sum() * t.side[k] ** 2
+        assert np.abs(Qm - Q).max() <= 1e-11 * scale
+        assert t.eps_max[k] == eps[t.order][s:e].max()
+        if t.leaf[k]:
+            assert e - s <= 8 or np.unique(p, axis=0).shape[0] == 1
+        else:
+            assert t.next[k] > k + 2            # at least two children
+    # the groups tile the particle order
+    assert t.group_start[0] == 0 and t.group_end[-1] == len(x)
+    assert np.array_equal(t.group_start[1:], t.group_end[:-1])
+
+
 @pytest.mark.parametrize("walk", ["group", "particle"])
 def test_tree_barnes_hut_errors(plummer, plummer_tree, walk):
     res = {}
