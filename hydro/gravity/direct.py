@@ -9,7 +9,12 @@ with the spline force and potential factors f, p of hydro.gravity.softening (Her
 cubic spline with support H = eps_i + eps_j: exactly Newtonian, -G m_j / r, for
 r_ij >= eps_i + eps_j). The self term j = i is excluded; its softened value -1.4 G m_i / eps_i
 is available as softening.self_potential. Pair forces are equal and opposite, so
-sum_i m_i a_i = 0 up to round-off.
+sum_i m_i a_i = 0 up to round-off. Coincident particles without softening (r = 0 = eps_i + eps_j)
+have no defined force and are skipped.
+
+Per target the Newtonian pairs are summed in a branch-free loop that the compiler vectorises
+(additions reassociated: deterministic, but not the serial order), and the softened pairs in a
+second loop.
 
 Each target sums over j = 0..N-1 in input order in its own serial loop; the targets are split
 into chunks run on sph.parallel's thread pool, so the result is bit-identical for any thread
@@ -29,34 +34,54 @@ from . import _validate
 from .softening import spline_force, spline_potential
 
 
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "nsz", "contract"})
+def _newtonian_sum(xi, yi, zi, ei, x, y, z, m, eps):
+    """Sum over the pairs with r >= eps_i + eps_j and r > 0 (Newtonian), branch-free so that
+    it vectorises; the other pairs get weight 0 and are counted (the particle itself is one)."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    ph = 0.0
+    near = 0
+    for j in range(x.size):
+        dx = xi - x[j]
+        dy = yi - y[j]
+        dz = zi - z[j]
+        r2 = dx * dx + dy * dy + dz * dz
+        H = ei + eps[j]
+        far = (r2 >= H * H) & (r2 > 0.0)
+        w = m[j] if far else 0.0
+        ir = 1.0 / np.sqrt(r2 if far else 1.0)
+        f = w * ir * ir * ir
+        ph -= w * ir
+        ax -= f * dx
+        ay -= f * dy
+        az -= f * dz
+        near += 0 if far else 1
+    return ax, ay, az, ph, near
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def _direct_range(start, stop, tgt, x, y, z, m, eps, G, acc, pot):
     n = x.size
     for k in range(start, stop):
         i = tgt[k]
         xi, yi, zi, ei = x[i], y[i], z[i], eps[i]
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        ph = 0.0
-        for j in range(n):
-            if j == i:
-                continue
+        ax, ay, az, ph, near = _newtonian_sum(xi, yi, zi, ei, x, y, z, m, eps)
+        # the softened pairs (r < eps_i + eps_j), the particle itself excluded
+        for j in range(n if near > 1 else 0):
             dx = xi - x[j]
             dy = yi - y[j]
             dz = zi - z[j]
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            r2 = dx * dx + dy * dy + dz * dz
             H = ei + eps[j]
-            if r >= H:
-                ir = 1.0 / r
-                f = m[j] * ir * ir * ir
-                ph -= m[j] * ir
-            else:
+            if r2 < H * H and j != i:
+                r = np.sqrt(r2)
                 f = m[j] * spline_force(r, H)
                 ph += m[j] * spline_potential(r, H)
-            ax -= f * dx
-            ay -= f * dy
-            az -= f * dz
+                ax -= f * dx
+                ay -= f * dy
+                az -= f * dz
         acc[k, 0] = G * ax
         acc[k, 1] = G * ay
         acc[k, 2] = G * az
