@@ -27,7 +27,8 @@ Plummer sphere (M = a = G = 1, eps = 1e-3, seed 0); errors are |a - a_direct| / 
 ``n_err`` random targets against hydro.gravity.direct with the same softening (pytreegrav gets
 softening 2 eps, its kernel support radius, which is our pair support eps_i + eps_j):
 
-- at N = ``--n`` (1e5): rate (N / (build + walk), best of ``--repeat``) and median / 99th
+- at N = ``--n`` (1e5): rate (N / (build + walk), best of ``--repeat`` rounds in which all
+  configurations run in turn, so that load from other jobs hits every code alike) and median / 99th
   percentile error of our tree (group walk with and without quadrupoles over a theta range,
   the particle walk, the relative criterion eq. 2.2 with a_old from the theta = 0.7 walk) and of
   pytreegrav's Accel (quadrupole off and on, its default group size), and our direct sum's
@@ -86,6 +87,7 @@ def errors(acc, idx, acc_ref):
 
 
 def ours(x, m, repeat, theta=0.7, quadrupole=True, walk="group", alpha=None, a_old=None):
+    """Best-of-repeat time of build + walk, build time, accelerations, mean counts."""
     def run():
         tree = gravity.Tree(x, m, EPS)
         return tree.accelerations(theta=theta, alpha=alpha, a_old=a_old, quadrupole=quadrupole,
@@ -111,40 +113,59 @@ def at_error(rows, target):
 
 
 def compare(n, repeat, n_err, with_ptg):
+    """All configurations timed round-robin, ``repeat`` rounds, the best time of each kept: on
+    a machine shared with other jobs the load then hits every code alike."""
     x, m = plummer(n)
     idx, acc_ref, direct_rate = reference(x, m, n_err)
-    fam = {}
-
-    def add(name, t, acc, extra):
-        med, p99 = errors(acc, idx, acc_ref)
-        row = {"rate": n / t, "time_s": t, "median": med, "p99": p99, **extra}
-        fam.setdefault(name, []).append(row)
-        print(f"  {name:28s} {str(extra.get('theta', extra.get('alpha'))):>6s}  "
-              f"{n / t:9.3g} /s  median {med:.2e}  p99 {p99:.2e}")
-
     gravity.Tree(x[:2000], m[:2000], EPS).accelerations(G=1.0, n_threads=1)   # compile
+    a_old = gravity.Tree(x, m, EPS).accelerations(theta=0.7, G=1.0)[0]
+    runs = []      # (family, parameters, callable returning acc (and counts))
+
+    def tree_run(theta=0.7, quad=True, walk="group", alpha=None, a_old=None):
+        def run():
+            tree = gravity.Tree(x, m, EPS)
+            acc, _, cnt = tree.accelerations(theta=theta, alpha=alpha, a_old=a_old,
+                                             quadrupole=quad, G=1.0, n_threads=1, walk=walk,
+                                             return_interactions=True)
+            return acc, cnt.mean(axis=0)
+        return run
+
     for quad, thetas in ((True, (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)), (False, (0.4, 0.5, 0.6, 0.7))):
         for th in thetas:
-            t, tb, acc, cnt = ours(x, m, repeat, th, quad)
-            add(f"ours group {'quad' if quad else 'mono'}", t, acc,
-                {"theta": th, "build_s": tb, "nodes": cnt[0], "particles": cnt[1]})
+            runs.append((f"ours group {'quad' if quad else 'mono'}", {"theta": th},
+                         tree_run(th, quad)))
     for th in (0.5, 0.7):
-        t, tb, acc, cnt = ours(x, m, repeat, th, True, walk="particle")
-        add("ours particle quad", t, acc, {"theta": th, "nodes": cnt[0], "particles": cnt[1]})
-    a_old = gravity.Tree(x, m, EPS).accelerations(theta=0.7, G=1.0)[0]
+        runs.append(("ours particle quad", {"theta": th}, tree_run(th, True, "particle")))
     for quad in (True, False):
         for al in (0.02, 0.01, 0.005):
-            t, tb, acc, cnt = ours(x, m, repeat, quadrupole=quad, alpha=al, a_old=a_old)
-            add(f"ours group rel {'quad' if quad else 'mono'}", t, acc,
-                {"alpha": al, "nodes": cnt[0], "particles": cnt[1]})
+            runs.append((f"ours group rel {'quad' if quad else 'mono'}", {"alpha": al},
+                         tree_run(quad=quad, alpha=al, a_old=a_old)))
     if with_ptg:
         for quad, thetas in ((False, (0.5, 0.6, 0.7, 0.8)), (True, (0.6, 0.7, 0.9, 1.0))):
             ptg_accel(x[:2000], m[:2000], 0.7, quad)    # compile
             for th in thetas:
-                t, acc = best_of(lambda: ptg_accel(x, m, th, quad), repeat)
-                add(f"pytreegrav {'quad' if quad else 'mono'}", t, acc, {"theta": th})
-    out = {"n": n, "direct_rate": direct_rate, "families": fam, "equal_error": {}}
-    print(f"  direct sum: {direct_rate:.3g} forces/s")
+                runs.append((f"pytreegrav {'quad' if quad else 'mono'}", {"theta": th},
+                             lambda th=th, quad=quad: (ptg_accel(x, m, th, quad), None)))
+    best = [np.inf] * len(runs)
+    results = [None] * len(runs)
+    for _ in range(repeat):
+        for k, (_, _, run) in enumerate(runs):
+            t0 = time.perf_counter()
+            results[k] = run()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    tb, _ = best_of(lambda: gravity.Tree(x, m, EPS), repeat)
+    fam = {}
+    for (name, params, _), t, (acc, cnt) in zip(runs, best, results):
+        med, p99 = errors(acc, idx, acc_ref)
+        row = {"rate": n / t, "time_s": t, "median": med, "p99": p99, **params}
+        if cnt is not None:
+            row.update(nodes=float(cnt[0]), particles=float(cnt[1]))
+        fam.setdefault(name, []).append(row)
+        print(f"  {name:28s} {str(params.get('theta', params.get('alpha'))):>6s}  "
+              f"{n / t:9.3g} /s  median {med:.2e}  p99 {p99:.2e}")
+    out = {"n": n, "direct_rate": direct_rate, "build_s": tb, "families": fam,
+           "equal_error": {}}
+    print(f"  direct sum: {direct_rate:.3g} forces/s; tree build {tb:.3f} s")
     refs = {}
     if "pytreegrav mono" in fam:
         for th in (0.7, 0.5):
