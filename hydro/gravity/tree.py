@@ -44,7 +44,7 @@ Two walks (``walk=``):
     particle walk at the same theta or alpha, with more interactions), and the walk yields
     interaction lists (accepted nodes; particles Newtonian for every member; possibly
     softened particles) that each member then sums in branch-free, SIMD-vectorised loops.
-    At equal median force error it is 4-6x faster than the particle walk on a Plummer sphere of
+    At equal median force error it is 5-6x faster than the particle walk on a Plummer sphere of
     1e5 particles (experiments/bench_gravity.py).
 
 Determinism. Every target is computed by the same serial code from the same tree (and, in the
