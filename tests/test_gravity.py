@@ -326,6 +326,24 @@ def test_multipole_truncation_order():
 
 
 @pytest.mark.parametrize("walk", ["group", "particle"])
+def test_softening_guard_uses_the_cell(walk):
+    # A massless particle of softening 1.5 at 1.69 from the centre of mass of a unit cube of
+    # 200 unsoftened particles, 1.2 from the cube's face: the nearer particles are inside its
+    # softening. A guard on the distance to the centre of mass (Fi) would accept the cube as
+    # one Newtonian multipole at theta = 1 (relative error 6.0e-3 against the softened direct
+    # sum); the guard on the distance to the cell opens it (measured 2.8e-4, bound 6e-4).
+    rng = np.random.default_rng(8)
+    x = np.vstack([rng.random((200, 3)), [[2.2, 0.5, 0.5]]])
+    m = np.r_[np.ones(200), 0.0]
+    eps = np.r_[np.zeros(200), 1.5]
+    acc_d, _ = gravity.direct(x, m, eps, G=1.0, targets=[200])
+    acc, _, cnt = gravity.Tree(x, m, eps).accelerations(theta=1.0, G=1.0, targets=[200],
+                                                        walk=walk, return_interactions=True)
+    assert np.linalg.norm(acc - acc_d) / np.linalg.norm(acc_d) < 6e-4
+    assert cnt[0, 1] > 0          # some pairs summed directly
+
+
+@pytest.mark.parametrize("walk", ["group", "particle"])
 def test_tree_deterministic_and_targets(plummer, plummer_tree, walk):
     a1, p1 = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk, n_threads=1)
     a2, p2 = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk, n_threads=2)

@@ -16,8 +16,10 @@ Walk. For target particle i at x_i (d = x_i - x_c, r = |d|) a node is opened whe
 
   - box guard (Fi): x_i lies inside the node's cell enlarged by 0.1 l on each side
     (|x_i - centre|_a < 0.6 l on all axes); this also keeps every node that holds i open;
-  - softening guard: r < eps_i + eps_node, so softened pairs are summed particle by particle
-    and every accepted multipole is exactly Newtonian;
+  - softening guard: the distance from x_i to the node's cell is below eps_i + eps_node, so
+    softened pairs are summed particle by particle and every accepted multipole stands for
+    pairs that are all exactly Newtonian (Fi tests r < eps_i + eps_node with r to the centre
+    of mass, which lets pairs inside their softening slip into a multipole);
   - and the accuracy criterion:
       Barnes-Hut (eq. 2.1, printed as 1/d > theta; l = cell side, d = r):   l / r > theta;
       relative (Springel et al. 2001, eq. 2.2, with G):  G M l^4 > alpha |a_old,i| r^6 with
@@ -233,6 +235,7 @@ def _node_moments(keys, x, y, z, m, eps, start, end, level, nxt, leaf, lo, side0
 
 # node record for the walks, one row of 16 float64 per node (two cache lines):
 R_COM, R_M, R_CEN, R_HL, R_L2, R_EPS, R_Q = 0, 3, 4, 7, 8, 9, 10
+_HALF_OVER_HL = 0.5 / 0.6 * (1.0 + 1e-12)   # cell half side from the guard's 0.6 l, rounded up
 
 
 def _records(M, com, q, emax, cen, side):
@@ -283,8 +286,17 @@ def _walk_range(k0, k1, trank, x, y, z, m, eps, aold, nxt, leaf, start, end, rec
             else:
                 opened = l2 > theta2 * r2
             if not opened:
+                # softening guard on the distance to the cell, so that every pair with the
+                # node's particles is at r >= eps_i + eps_j (exactly Newtonian)
                 se = ei + rec[node, R_EPS]
-                opened = r2 < se * se
+                hs = hl * _HALF_OVER_HL
+                b = max(abs(xi - rec[node, 4]) - hs, 0.0)
+                b2 = b * b
+                b = max(abs(yi - rec[node, 5]) - hs, 0.0)
+                b2 += b * b
+                b = max(abs(zi - rec[node, 6]) - hs, 0.0)
+                b2 += b * b
+                opened = b2 < se * se
             if not opened:
                 ir2 = 1.0 / r2
                 ir = np.sqrt(ir2)
@@ -411,8 +423,16 @@ def _group_lists(gs, ge, x, y, z, m, eps, aold, nxt, leaf, start, end, rec, mode
         else:
             opened = l2 > theta2 * d2
         if not opened:
+            # softening guard on the distance between the group's box and the node's cell
             se = eg + rec[node, 9]
-            opened = d2 < se * se
+            hs = hl * _HALF_OVER_HL
+            b = max(lo0 - (cx + hs), (cx - hs) - hi0, 0.0)
+            b2 = b * b
+            b = max(lo1 - (cy + hs), (cy - hs) - hi1, 0.0)
+            b2 += b * b
+            b = max(lo2 - (cz + hs), (cz - hs) - hi2, 0.0)
+            b2 += b * b
+            opened = b2 < se * se
         if not opened:
             if nl >= cap_n:
                 return -1, -1, -1
