@@ -25,7 +25,7 @@ Results of the default run (N = 1e5, 4000 targets; median / 99th percentile rela
   eq. 2.2 beats BH in the centre, as the thesis says [L288, L292]: group walk with quadrupoles,
   Plummer: BH theta 0.7 (1294 interactions) centre 1.5e-3, outskirts 3.6e-4; alpha 0.005 (856)
   centre 9.1e-4, outskirts 1.7e-4. Disk: BH theta 0.7 (765) centre 1.1e-3, outskirts 1.6e-3;
-  alpha 0.005 (708) centre 7.1e-4, outskirts 3.3e-4. With either criterion the Plummer centre
+  alpha 0.005 (709) centre 7.1e-4, outskirts 3.3e-4. With either criterion the Plummer centre
   errors are the larger ones.
 
 Two particle sets of N (default 1e5) equal-mass particles (G = 1):
