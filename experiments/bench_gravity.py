@@ -1,27 +1,27 @@
 """Benchmark of the gravity tree (hydro.gravity) against our direct sum and pytreegrav.
 
 Results of the default run (Intel Xeon with AVX-512, one core per code, 4 round-robin rounds;
-the machine was shared with other jobs, so single rates scatter by ~20 %):
+the machine was shared with other jobs, so single rates scatter by ~10-20 %):
 
     N = 1e5 Plummer              forces/s   median    99th pct
-    ours group quad th 0.7        3.1e5     6.8e-4    3.3e-3
+    ours group quad th 0.7        3.0e5     6.8e-4    3.3e-3
     ours group quad th 0.5        1.6e5     1.4e-4    6.4e-4
-    ours group rel quad a 0.01    4.7e5     6.1e-4    2.7e-3   (a_old from the th 0.7 walk)
-    ours particle quad th 0.7     7.2e4     1.2e-3    5.9e-3
-    pytreegrav 1.5 mono th 0.7    8.6e4     9.9e-4    5.9e-3
-    pytreegrav 1.5 mono th 0.5    4.0e4     3.9e-4    2.3e-3
-    pytreegrav 1.5 quad th 0.7    4.3e4     4.6e-4    2.3e-3
-    our direct sum                5.4e3     (reference)
+    ours group rel quad a 0.01    4.6e5     6.1e-4    2.7e-3   (a_old from the th 0.7 walk)
+    ours particle quad th 0.7     6.4e4     1.2e-3    5.9e-3
+    pytreegrav 1.5 mono th 0.7    8.8e4     9.9e-4    5.9e-3
+    pytreegrav 1.5 mono th 0.5    4.6e4     3.9e-4    2.3e-3
+    pytreegrav 1.5 quad th 0.7    5.0e4     4.6e-4    2.3e-3
+    our direct sum                6.7e3     (reference)
 
-  At pytreegrav's median error for theta 0.7 (9.9e-4), interpolated: ours group quad 3.5e5/s =
-  4.1x pytreegrav mono (8.6e4) and 5.8x pytreegrav quad; our particle walk 6.5e4/s (0.75x
-  pytreegrav). At its theta-0.5 error (3.9e-4): ours group quad 2.4e5/s = 6.0x pytreegrav
-  (4.0e4), our particle walk 4.0e4 (1.0x). Fi's default (relative criterion, no quadrupoles:
-  1.1e5/s at 3.3e-3 / 1.1e-2, measured earlier on this machine, not rerun here) is passed by our
-  group walk at theta 1.0 (4.7e5/s at 2.7e-3 / 1.4e-2) and with alpha = 0.02 (5.2e5/s at
-  8.4e-4 / 3.8e-3). Against our direct sum the tree (quad, theta 0.7) is 6.4x faster at
-  N = 1e4, 44x at 1e5 and 350x at 1e6; its cost grows as N^1.07 from 1e4 to 1e6 (4.5 s for
-  1e6 particles on one core, 0.33 s of it the build).
+  At pytreegrav's median error for theta 0.7 (9.9e-4), interpolated: ours group quad 3.3e5/s =
+  3.8x pytreegrav mono (8.8e4) and 5.1x pytreegrav quad (6.6e4); our particle walk 5.7e4/s
+  (0.65x pytreegrav). At its theta-0.5 error (3.9e-4): ours group quad 2.3e5/s = 5.1x
+  pytreegrav mono and quad (4.6e4), our particle walk 3.7e4 (0.8x). Fi's default (relative
+  criterion, no quadrupoles: 1.1e5/s at 3.3e-3 / 1.1e-2, measured earlier on this machine, not
+  rerun here) is passed by our group walk at theta 1.0 (4.5e5/s at 2.7e-3 / 1.4e-2) and with
+  alpha = 0.02 (5.1e5/s at 8.4e-4 / 3.8e-3). Against our direct sum the tree (quad, theta 0.7)
+  is 6.3x faster at N = 1e4, 45x at 1e5 and 330x at 1e6; its cost grows as N^1.14 from 1e4 to
+  1e6 (4.6 s for 1e6 particles on one core, 0.32 s of it the build).
 
 What it measures, all in one process, one thread per code (forces per second per core), on a
 Plummer sphere (M = a = G = 1, eps = 1e-3, seed 0); errors are |a - a_direct| / |a_direct| of
