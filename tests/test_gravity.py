@@ -90,6 +90,21 @@ def test_two_particles_newtonian_beyond_softening():
     assert pot[0] == pytest.approx(5.0 * softening.potential_factor(0.1, 0.4), rel=1e-14)
 
 
+def test_coincident_particles():
+    # unsoftened coincident particles have no defined mutual force: skipped (finite results);
+    # softened ones feel zero force and the central potential -2.8 G m / H from each other
+    x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    for eps, phi_pair in ((0.0, 0.0), (0.25, -2.8 / 0.5)):
+        ref = gravity.direct(x, 1.0, eps, G=1.0)
+        assert np.all(np.isfinite(ref[0])) and np.all(np.isfinite(ref[1]))
+        assert ref[1][0] == pytest.approx(phi_pair - 1.0, rel=1e-14)
+        assert ref[0][0, 0] == pytest.approx(1.0, rel=1e-14)
+        for walk in ("group", "particle"):
+            acc, pot = gravity.accelerations(x, 1.0, eps, theta=0.5, G=1.0, walk=walk)
+            assert np.allclose(acc, ref[0], rtol=1e-14, atol=0)
+            assert np.allclose(pot, ref[1], rtol=1e-14, atol=0)
+
+
 def test_cube_centre_exact():
     # a particle at the centre of 8 equal masses on the vertices of a cube of side 2:
     # Phi = -G 8 m / sqrt(3), a = 0 by symmetry (round-off only)

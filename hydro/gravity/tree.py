@@ -32,7 +32,8 @@ An accepted node contributes (G from the caller)
     a    += -G M d / r^3 + G Q.d / r^5 - (5/2) G (d.Q.d) d / r^7
 
 (the quadrupole terms only with ``quadrupole=True``); an opened leaf is summed directly with the
-spline-softened kernel of hydro.gravity.softening (support eps_i + eps_j, as direct.py), j != i.
+spline-softened kernel of hydro.gravity.softening (support eps_i + eps_j, as direct.py), j != i
+(coincident particles without softening are skipped, as in direct.py).
 
 Two walks (``walk=``):
 
@@ -46,7 +47,7 @@ Two walks (``walk=``):
     particle walk at the same theta or alpha, with more interactions), and the walk yields
     interaction lists (accepted nodes; particles Newtonian for every member; possibly
     softened particles) that each member then sums in branch-free, SIMD-vectorised loops.
-    At equal median force error it is 5-6x faster than the particle walk on a Plummer sphere of
+    At equal median force error it is about 6x faster than the particle walk on a Plummer sphere of
     1e5 particles (experiments/bench_gravity.py).
 
 Determinism. Every target is computed by the same serial code from the same tree (and, in the
@@ -333,6 +334,8 @@ def _walk_range(k0, k1, trank, x, y, z, m, eps, aold, nxt, leaf, start, end, rec
                     r = np.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
                     H = ei + eps[j]
                     if r >= H:
+                        if r == 0.0:
+                            continue    # coincident and unsoftened: skipped, as in direct
                         ir = 1.0 / r
                         f = m[j] * ir * ir * ir
                         ph -= m[j] * ir
@@ -576,6 +579,8 @@ def _group_walk_range(g0, g1, groups, gstart, gend, active, x, y, z, m, eps, aol
                 H = ei + fbuf[4, k]
                 mj = fbuf[3, k]
                 if r >= H:
+                    if r == 0.0:
+                        continue        # coincident and unsoftened: skipped, as in direct
                     ir = 1.0 / r
                     f = mj * ir * ir * ir
                     ph -= mj * ir
