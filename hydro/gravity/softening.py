@@ -27,7 +27,8 @@ int_r^H s m W(s, h) ds; tests/test_gravity.py checks them against that quadratur
 checks f = (1/r) dp/dr (a = -grad Phi) by finite differences. Both are C1 at u = 1/2 and u = 1.
 
 H = 0 gives the Newtonian 1/r^3 and -1/r (infinite at r = 0: coincident unsoftened particles
-have an infinite force). Units: r and H in one length unit; f in length^-3, p in length^-1.
+have an infinite force; direct.py and tree.py skip such pairs). Units: r and H in one length
+unit; f in length^-3, p in length^-1.
 
 The scalar functions are numba-compiled (inline) for the direct sum and the tree walk;
 ``force_factor`` and ``potential_factor`` are the broadcasting numpy versions.

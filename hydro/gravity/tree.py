@@ -40,15 +40,16 @@ Two walks (``walk=``):
   - "particle": one walk per target with exactly the criteria above (d = |x_i - x_c|).
   - "group" (default): targets are walked together per group node (the largest nodes of at
     most ``group_size`` particles). The criteria are applied with d = the distance from x_c
-    to the bounding box of the group's particles (<= d_i for every member), eps_i -> the
-    group's largest softening, |a_old,i| -> the group's smallest (BH if any is 0), and the box
-    guard opens a node whose enlarged cell meets the group's box. So every accepted node
-    satisfies each member's own criterion (the group walk is at least as accurate as the
-    particle walk at the same theta or alpha, with more interactions), and the walk yields
-    interaction lists (accepted nodes; particles Newtonian for every member; possibly
-    softened particles) that each member then sums in branch-free, SIMD-vectorised loops.
-    At equal median force error it is about 6x faster than the particle walk on a Plummer sphere of
-    1e5 particles (experiments/bench_gravity.py).
+    to the bounding box of the group's particles (<= d_i for every member), |a_old,i| -> the
+    group's smallest (BH if any is 0); the box guard opens a node whose enlarged cell meets
+    the group's box, and the softening guard one whose cell is nearer to the group's box than
+    the group's largest softening + eps_node. So every accepted node satisfies each member's
+    own criterion (the group walk is at least as accurate as the particle walk at the same
+    theta or alpha, with more interactions), and the walk yields interaction lists (accepted
+    nodes; particles Newtonian for every member; possibly softened particles) that each member
+    then sums in branch-free, SIMD-vectorised loops. At equal median force error it is about
+    6x faster than the particle walk on a Plummer sphere of 1e5 particles
+    (experiments/bench_gravity.py).
 
 Determinism. Every target is computed by the same serial code from the same tree (and, in the
 group walk, from its group's lists, which depend on all members of the group, not on which
