@@ -1,0 +1,437 @@
+"""Self-gravity (hydro.gravity): spline softening, direct summation, bad input."""
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from hydro import gravity
+from hydro.gravity import softening
+from sph.kernel import W
+
+# ------------------------------------------------------------------------ softening kernels
+
+H = 0.37   # an arbitrary support eps_i + eps_j
+
+
+def _spline_mass_and_potential(r, H):
+    # the spline mass distribution rho = W(s, H/2) of unit mass (sph.kernel's M4, support H):
+    # M(<r) = 4 pi int_0^r s^2 rho ds, Phi/G = -M/r - 4 pi int_r^H s rho ds; split at the
+    # kernel's break s = H/2 so adaptive quadrature of the polynomial pieces is exact to 1e-13
+    def integral(f, a, b):
+        pts = [a] + [p for p in (H / 2,) if a < p < b] + [b]
+        return sum(quad(f, lo, hi, epsabs=0, epsrel=1e-13)[0] for lo, hi in zip(pts, pts[1:]))
+    rho = lambda s: float(W(s, H / 2))   # noqa: E731
+    M = integral(lambda s: 4 * np.pi * s * s * rho(s), 0.0, r)
+    outer = integral(lambda s: 4 * np.pi * s * rho(s), r, H) if r < H else 0.0
+    return M, -M / r - outer
+
+
+def test_softening_matches_spline_mass_distribution():
+    for u in [0.013, 0.2, 0.4999, 0.5, 0.5001, 0.73, 0.99, 1.0]:
+        r = u * H
+        M, phi = _spline_mass_and_potential(r, H)
+        assert abs(softening.force_factor(r, H) * r ** 3 / M - 1) < 1e-12, u
+        assert abs(softening.potential_factor(r, H) / phi - 1) < 1e-12, u
+    # centre: f(0) = 32/3 / H^3 (the density 8/(pi H^3) times 4 pi / 3), p(0) = -2.8 / H
+    assert softening.force_factor(0.0, H) == pytest.approx(32 / 3 / H ** 3, rel=1e-15)
+    assert softening.potential_factor(0.0, H) == pytest.approx(-2.8 / H, rel=1e-15)
+
+
+def test_softening_exactly_newtonian_beyond_support():
+    r = H * np.array([1.0, 1.0 + 1e-15, 1.5, 10.0, 1e6])
+    assert np.array_equal(softening.force_factor(r, H), 1.0 / r ** 3)
+    assert np.array_equal(softening.potential_factor(r, H), -1.0 / r)
+    # H = 0: the Newtonian point mass everywhere
+    assert softening.force_factor(0.5, 0.0) == 8.0 and softening.potential_factor(0.5, 0.0) == -2.0
+
+
+def test_softening_force_is_minus_potential_derivative():
+    # a = -grad Phi = -G m (dp/dr) x / r, so f = (1/r) dp/dr; central differences with step
+    # 1e-6 H: truncation ~1e-12 relative away from the break points (the third derivative
+    # jumps at u = 1/2 and 1), round-off ~1e-10
+    u = np.array([0.05, 0.21, 0.37, 0.49, 0.51, 0.66, 0.8, 0.97, 1.3])
+    r, d = u * H, 1e-6 * H
+    dp = (softening.potential_factor(r + d, H) - softening.potential_factor(r - d, H)) / (2 * d)
+    f = softening.force_factor(r, H)
+    assert np.abs(dp / r / f - 1).max() < 1e-8
+    # C1 at the break points: value and slope continuous
+    for ub in (0.5, 1.0):
+        lo, hi = ub * H * (1 - 1e-12), ub * H * (1 + 1e-12)
+        assert abs(softening.force_factor(lo, H) / softening.force_factor(hi, H) - 1) < 1e-10
+        p_lo, p_hi = softening.potential_factor(lo, H), softening.potential_factor(hi, H)
+        assert abs(p_lo / p_hi - 1) < 1e-10
+
+
+def test_self_potential_convention():
+    # -1.4 G m / eps: the spline self-potential with H = eps + eps
+    assert gravity.self_potential(2.0, 0.5, 3.0) == pytest.approx(3.0 * 2.0 * -2.8 / 1.0)
+
+
+# ------------------------------------------------------------------------ direct summation
+
+def test_two_particles_newtonian_beyond_softening():
+    m = np.array([2.0, 5.0])
+    eps = np.array([0.1, 0.3])     # pair support H = 0.4
+    for d in [0.4, 0.41, 3.0]:
+        x = np.array([[0.1, -0.2, 0.3], [0.1 + d * 0.6, -0.2 + d * 0.8, 0.3]])
+        acc, pot = gravity.direct(x, m, eps, G=1.7)
+        n = (x[1] - x[0]) / d
+        # exactly Newtonian (to the last bits of the separation's round-off)
+        assert np.allclose(acc[0], 1.7 * 5.0 / d ** 2 * n, rtol=1e-14, atol=0)
+        assert np.allclose(acc[1], -1.7 * 2.0 / d ** 2 * n, rtol=1e-14, atol=0)
+        assert pot[0] == pytest.approx(-1.7 * 5.0 / d, rel=1e-14)
+        assert pot[1] == pytest.approx(-1.7 * 2.0 / d, rel=1e-14)
+    # inside the support: the spline, with the same H for both (equal and opposite forces)
+    x = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    acc, pot = gravity.direct(x, m, eps, G=1.0)
+    f = softening.force_factor(0.1, 0.4)
+    assert acc[0, 0] == pytest.approx(5.0 * f * 0.1, rel=1e-14)
+    assert acc[0, 0] < 5.0 / 0.1 ** 2          # weaker than Newtonian
+    assert 2.0 * acc[0, 0] == pytest.approx(-5.0 * acc[1, 0], rel=1e-14)
+    assert pot[0] == pytest.approx(5.0 * softening.potential_factor(0.1, 0.4), rel=1e-14)
+
+
+def test_coincident_particles():
+    # unsoftened coincident particles have no defined mutual force: skipped (finite results);
+    # softened ones feel zero force and the central potential -2.8 G m / H from each other
+    x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    for eps, phi_pair in ((0.0, 0.0), (0.25, -2.8 / 0.5)):
+        ref = gravity.direct(x, 1.0, eps, G=1.0)
+        assert np.all(np.isfinite(ref[0])) and np.all(np.isfinite(ref[1]))
+        assert ref[1][0] == pytest.approx(phi_pair - 1.0, rel=1e-14)
+        assert ref[0][0, 0] == pytest.approx(1.0, rel=1e-14)
+        for walk in ("group", "particle"):
+            acc, pot = gravity.accelerations(x, 1.0, eps, theta=0.5, G=1.0, walk=walk)
+            assert np.allclose(acc, ref[0], rtol=1e-14, atol=0)
+            assert np.allclose(pot, ref[1], rtol=1e-14, atol=0)
+
+
+def test_cube_centre_exact():
+    # a particle at the centre of 8 equal masses on the vertices of a cube of side 2:
+    # Phi = -G 8 m / sqrt(3), a = 0 by symmetry (round-off only)
+    v = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    x = np.vstack([[0.0, 0.0, 0.0], v + 0.25]) - [0.0, 0.0, 0.0]
+    x[0] = 0.25
+    acc, pot = gravity.direct(x, np.r_[1.0, np.full(8, 3.0)], 0.01, G=2.0)
+    assert pot[0] == pytest.approx(-2.0 * 8 * 3.0 / np.sqrt(3.0), rel=1e-14)
+    assert np.abs(acc[0]).max() < 1e-14 * 2.0 * 3.0
+
+
+def test_momentum_conservation():
+    rng = np.random.default_rng(3)
+    n = 500
+    x = rng.normal(size=(n, 3))
+    m = rng.uniform(0.5, 2.0, n)
+    eps = rng.uniform(0.0, 0.3, n)      # many pairs inside their softening
+    acc, _ = gravity.direct(x, m, eps, G=1.0)
+    total = (m[:, None] * acc).sum(axis=0)
+    scale = (m[:, None] * np.abs(acc)).sum(axis=0)
+    # each pair force is equal and opposite to round-off: |sum| / sum |.| ~ 1e-16 sqrt(N)
+    assert np.abs(total / scale).max() < 1e-14
+
+
+@pytest.fixture(scope="module")
+def plummer():
+    # Plummer sphere M = a = G = 1, N = 1e4, eps = 1e-3 (far below the spacing ~0.05 at the
+    # centre), with its direct-sum forces: the reference for the tree tests as well
+    n = 10000
+    x = gravity.Plummer(1.0, 1.0, G=1.0).sample(n, seed=0)
+    m = np.full(n, 1.0 / n)
+    acc, pot = gravity.direct(x, m, 1e-3, G=1.0)
+    return x, m, 1e-3, acc, pot
+
+
+def test_plummer_potential_against_analytic(plummer):
+    x, m, eps, acc, pot = plummer
+    n = len(m)
+    P = gravity.Plummer(1.0, 1.0, G=1.0)
+    r = np.linalg.norm(x, axis=1)
+    # E[Phi_i | x_i] = (N-1)/N Phi(r_i) (the N-1 other particles sample the density); over five
+    # seeds the mean ratio scattered by 2e-3 and the per-particle rms was 0.0055-0.0067
+    ratio = pot / ((n - 1) / n * P.potential(r))
+    assert abs(ratio.mean() - 1) < 5e-3
+    assert ratio.std() < 1e-2
+    # total potential energy 1/2 sum m Phi against -3 pi G M^2 / (32 a) (seed-to-seed 5e-3)
+    W = 0.5 * (m * pot).sum()
+    assert abs(W / (-3 * np.pi / 32 * (n - 1) / n) - 1) < 1.2e-2
+    # radial acceleration against -G M(<r) / r^2 (median: the mean has a heavy noise tail)
+    ar = (acc * x).sum(1) / r
+    assert abs(np.median(ar / (-(n - 1) / n * P.enclosed_mass(r) / r ** 2)) - 1) < 1e-2
+
+
+def test_direct_thread_count_and_targets():
+    rng = np.random.default_rng(7)
+    n = 3000
+    x = rng.normal(size=(n, 3))
+    m = rng.uniform(0.5, 2.0, n)
+    a1, p1 = gravity.direct(x, m, 0.05, G=1.0, n_threads=1)
+    a2, p2 = gravity.direct(x, m, 0.05, G=1.0, n_threads=2)
+    assert np.array_equal(a1, a2) and np.array_equal(p1, p2)
+    idx = np.array([5, 2999, 0, 17, 5])
+    at, pt = gravity.direct(x, m, 0.05, G=1.0, targets=idx, n_threads=2)
+    assert np.array_equal(at, a1[idx]) and np.array_equal(pt, p1[idx])
+    mask = np.zeros(n, bool)
+    mask[[3, 9]] = True
+    at, _ = gravity.direct(x, m, 0.05, G=1.0, targets=mask)
+    assert np.array_equal(at, a1[[3, 9]])
+
+
+# ------------------------------------------------------------------------ tree
+
+def _errors(acc, pot, plummer):
+    acc_d, pot_d = plummer[3], plummer[4]
+    e = np.linalg.norm(acc - acc_d, axis=1) / np.linalg.norm(acc_d, axis=1)
+    ep = np.abs(pot / pot_d - 1)
+    return np.median(e), np.percentile(e, 99), np.median(ep)
+
+
+@pytest.fixture(scope="module")
+def plummer_tree(plummer):
+    x, m, eps = plummer[:3]
+    return gravity.Tree(x, m, eps)
+
+
+# Relative force errors |a_tree - a_direct| / |a_direct| on the N = 1e4 Plummer sphere (seed 0):
+# (walk, quadrupole, theta) -> bounds = measured (median, 99th percentile, median potential
+# error) x 1.5, rounded up. Measured at theta = 0.3 | 0.5 | 0.7:
+#   group    mono 1.83e-4 9.45e-4 2.4e-5 | 6.32e-4 3.39e-3 7.9e-5 | 1.82e-3 9.74e-3 2.1e-4
+#   group    quad 2.72e-5 1.11e-4 2.6e-6 | 1.51e-4 7.91e-4 1.3e-5 | 6.66e-4 3.34e-3 5.6e-5
+#   particle mono 3.86e-4 2.05e-3 4.5e-5 | 1.48e-3 7.98e-3 1.4e-4 | 3.92e-3 2.26e-2 4.2e-4
+#   particle quad 7.01e-5 3.16e-4 5.5e-6 | 4.80e-4 2.32e-3 3.5e-5 | 1.75e-3 8.69e-3 1.2e-4
+BH_BOUNDS = {
+    ("group", False): {0.3: (2.8e-4, 1.5e-3, 3.7e-5), 0.5: (9.5e-4, 5.1e-3, 1.2e-4),
+                       0.7: (2.8e-3, 1.5e-2, 3.2e-4)},
+    ("group", True): {0.3: (4.1e-5, 1.7e-4, 4e-6), 0.5: (2.3e-4, 1.2e-3, 2e-5),
+                      0.7: (1.0e-3, 5.0e-3, 8.4e-5)},
+    ("particle", False): {0.3: (5.8e-4, 3.1e-3, 6.8e-5), 0.5: (2.3e-3, 1.2e-2, 2.1e-4),
+                          0.7: (5.9e-3, 3.4e-2, 6.3e-4)},
+    ("particle", True): {0.3: (1.1e-4, 4.8e-4, 8.3e-6), 0.5: (7.2e-4, 3.5e-3, 5.3e-5),
+                         0.7: (2.7e-3, 1.3e-2, 1.8e-4)},
+}
+
+
+def test_tree_structure():
+    # every node's cell holds its particles, and its moments equal the direct sums over them
+    rng = np.random.default_rng(4)
+    x = np.vstack([rng.normal(size=(3000, 3)), rng.normal(size=(1000, 3)) * 1e-3 + 2.0])
+    m = rng.uniform(0.1, 1.0, len(x))
+    eps = rng.uniform(0.0, 0.1, len(x))
+    t = gravity.Tree(x, m, eps, leaf_size=8, group_size=64)
+    assert t.n_nodes < 2 * len(x)
+    xs = np.column_stack([t.x, t.y, t.z])
+    assert np.array_equal(xs, x[t.order]) and np.array_equal(t.rank[t.order], np.arange(len(x)))
+    for k in range(t.n_nodes):
+        s, e = t.start[k], t.end[k]
+        p, w = xs[s:e], t.m[s:e]
+        assert np.all(np.abs(p - t.centre[:, k]) <= 0.5 * t.side[k] * (1 + 1e-9))
+        assert t.mass[k] == pytest.approx(w.sum(), rel=1e-13)
+        c = (w[:, None] * p).sum(0) / w.sum()
+        # round-off of sums of coordinates ~2: absolute 1e-15, not relative to the cell
+        assert np.allclose(t.com[:, k], c, rtol=0, atol=1e-14 * (1 + np.abs(c).max()))
+        d = p - c
+        Q = 3 * np.einsum("i,ia,ib->ab", w, d, d) - np.eye(3) * (w * (d * d).sum(1)).sum()
+        Qt = t.quad[:, k]
+        Qm = np.array([[Qt[0], Qt[3], Qt[4]], [Qt[3], Qt[1], Qt[5]], [Qt[4], Qt[5], Qt[2]]])
+        scale = w.sum() * t.side[k] ** 2
+        assert np.abs(Qm - Q).max() <= 1e-11 * scale
+        assert t.eps_max[k] == eps[t.order][s:e].max()
+        if t.leaf[k]:
+            assert e - s <= 8 or np.unique(p, axis=0).shape[0] == 1
+        else:
+            assert t.next[k] > k + 2            # at least two children
+    # the groups tile the particle order
+    assert t.group_start[0] == 0 and t.group_end[-1] == len(x)
+    assert np.array_equal(t.group_start[1:], t.group_end[:-1])
+
+
+@pytest.mark.parametrize("walk", ["group", "particle"])
+def test_tree_barnes_hut_errors(plummer, plummer_tree, walk):
+    res = {}
+    for quad in (False, True):
+        for theta, bound in BH_BOUNDS[walk, quad].items():
+            acc, pot = plummer_tree.accelerations(theta=theta, quadrupole=quad, G=1.0, walk=walk)
+            res[quad, theta] = _errors(acc, pot, plummer)
+            assert all(v < b for v, b in zip(res[quad, theta], bound)), (quad, theta, res)
+    for quad in (False, True):
+        # errors grow with theta (roughly as theta^2 monopole, theta^3 quadrupole), and by more
+        # than the factor 1.5 that separates a bound from its measurement
+        for lo, hi in ((0.3, 0.5), (0.5, 0.7)):
+            assert all(2 * a < b for a, b in zip(res[quad, lo], res[quad, hi])), (quad, lo)
+    for theta in (0.3, 0.5, 0.7):
+        # quadrupoles cut the median force error by 2.2-6.7x at the same theta
+        assert all(2 * q < mo for q, mo in zip(res[True, theta], res[False, theta]))
+
+
+# eq. 2.2 with a_old from the theta = 0.5 walk; measured (median, 99th, median potential):
+#   group    mono  0.02: 1.85e-3 7.24e-3 4.2e-4 | 0.005: 1.02e-3 3.44e-3 3.2e-4
+#   group    quad  0.02: 7.90e-4 3.55e-3 1.0e-4 | 0.005: 4.12e-4 1.71e-3 4.6e-5
+#   particle mono  0.02: 6.55e-3 2.15e-2 6.0e-4 | 0.005: 2.70e-3 7.87e-3 5.3e-4
+#   particle quad  0.02: 3.50e-3 1.33e-2 1.8e-4 | 0.005: 1.52e-3 5.22e-3 9.3e-5
+REL_BOUNDS = {
+    ("group", False): {0.02: (2.8e-3, 1.1e-2, 6.3e-4), 0.005: (1.6e-3, 5.2e-3, 4.8e-4)},
+    ("group", True): {0.02: (1.2e-3, 5.4e-3, 1.6e-4), 0.005: (6.2e-4, 2.6e-3, 7e-5)},
+    ("particle", False): {0.02: (9.9e-3, 3.3e-2, 9e-4), 0.005: (4.1e-3, 1.2e-2, 8e-4)},
+    ("particle", True): {0.02: (5.3e-3, 2.0e-2, 2.7e-4), 0.005: (2.3e-3, 7.9e-3, 1.4e-4)},
+}
+
+
+@pytest.mark.parametrize("walk", ["group", "particle"])
+def test_tree_relative_criterion_errors(plummer, plummer_tree, walk):
+    for quad in (False, True):
+        a_old, _ = plummer_tree.accelerations(theta=0.5, quadrupole=quad, G=1.0, walk=walk)
+        res = {}
+        for alpha, bound in REL_BOUNDS[walk, quad].items():
+            acc, pot = plummer_tree.accelerations(alpha=alpha, a_old=a_old, quadrupole=quad,
+                                                  G=1.0, walk=walk)
+            res[alpha] = _errors(acc, pot, plummer)
+            assert all(v < b for v, b in zip(res[alpha], bound)), (quad, alpha, res)
+        # 4x smaller alpha: force errors down by 1.8-2.7x
+        assert all(1.5 * a < b for a, b in zip(res[0.005][:2], res[0.02][:2])), (quad, res)
+
+
+def test_relative_criterion_falls_back_to_barnes_hut(plummer_tree):
+    # Fi: without a previous acceleration (first step, |a_old| = 0) eq. 2.2 is replaced by BH
+    for walk in ("group", "particle"):
+        ref = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk)
+        a1 = plummer_tree.accelerations(theta=0.6, alpha=0.01, G=1.0, walk=walk)
+        a2 = plummer_tree.accelerations(theta=0.6, alpha=0.01, a_old=np.zeros(10000), G=1.0,
+                                        walk=walk)
+        for r in (a1, a2):
+            assert np.array_equal(r[0], ref[0]) and np.array_equal(r[1], ref[1])
+
+
+def test_tree_with_tiny_theta_is_the_direct_sum():
+    # theta = 1e-4 opens every node (l / d > 1e-4 for all pairs here), so the tree sums every
+    # pair with the spline kernel, in another order than direct: agreement to round-off.
+    # Softenings up to 0.3 (spacing ~0.1) exercise the softened pair path and the guards;
+    # N = 5000 overflows the group walk's first 4096-entry particle buffer (regrowth path).
+    rng = np.random.default_rng(11)
+    n = 5000
+    x = rng.normal(size=(n, 3))
+    m = rng.uniform(0.0, 2.0, n)          # massless particles are allowed
+    eps = rng.uniform(0.0, 0.3, n)
+    acc_d, pot_d = gravity.direct(x, m, eps, G=1.3)
+    for walk in ("group", "particle"):
+        acc, pot = gravity.accelerations(x, m, eps, theta=1e-4, G=1.3, walk=walk)
+        scale = np.linalg.norm(acc_d, axis=1)
+        assert (np.linalg.norm(acc - acc_d, axis=1) / scale).max() < 1e-12
+        assert np.abs(pot / pot_d - 1).max() < 1e-12
+
+
+def test_multipole_truncation_order():
+    # A far cluster seen by a massless particle at distance D along a fixed direction: the
+    # accepted cluster node has relative error ~ (s/D)^2 with the monopole (quadrupole term
+    # missing) and ~ (s/D)^3 with the quadrupole (octupole missing). Fitted slopes of
+    # log(error) against log(D) over D = 8..64: measured -2.00 and -3.00 (bounds +-0.15).
+    rng = np.random.default_rng(5)
+    cluster = rng.random((60, 3)) * [1.0, 0.6, 0.3]     # anisotropic: a real quadrupole
+    mc = rng.uniform(0.5, 1.5, 60)
+    direction = np.array([0.48, 0.6, 0.64])
+    Ds = np.array([8.0, 16.0, 32.0, 64.0])
+    for quad, slope in ((False, -2.0), (True, -3.0)):
+        err = []
+        for D in Ds:
+            x = np.vstack([cluster, [cluster.mean(0) + D * direction]])
+            m = np.r_[mc, 0.0]
+            acc_d, _ = gravity.direct(x, m, 0.0, G=1.0, targets=[60])
+            acc, _ = gravity.accelerations(x, m, 0.0, theta=1.0, quadrupole=quad, G=1.0,
+                                           targets=[60], walk="particle")
+            err.append(np.linalg.norm(acc - acc_d) / np.linalg.norm(acc_d))
+        fit = np.polyfit(np.log(Ds), np.log(err), 1)[0]
+        assert abs(fit - slope) < 0.15, (quad, fit, err)
+
+
+@pytest.mark.parametrize("walk", ["group", "particle"])
+def test_softening_guard_uses_the_cell(walk):
+    # A massless particle of softening 1.5 at 1.69 from the centre of mass of a unit cube of
+    # 200 unsoftened particles, 1.2 from the cube's face: the nearer particles are inside its
+    # softening. A guard on the distance to the centre of mass (Fi) would accept the cube as
+    # one Newtonian multipole at theta = 1 (relative error 6.0e-3 against the softened direct
+    # sum); the guard on the distance to the cell opens it (measured 2.8e-4, bound 6e-4).
+    rng = np.random.default_rng(8)
+    x = np.vstack([rng.random((200, 3)), [[2.2, 0.5, 0.5]]])
+    m = np.r_[np.ones(200), 0.0]
+    eps = np.r_[np.zeros(200), 1.5]
+    acc_d, _ = gravity.direct(x, m, eps, G=1.0, targets=[200])
+    acc, _, cnt = gravity.Tree(x, m, eps).accelerations(theta=1.0, G=1.0, targets=[200],
+                                                        walk=walk, return_interactions=True)
+    assert np.linalg.norm(acc - acc_d) / np.linalg.norm(acc_d) < 6e-4
+    assert cnt[0, 1] > 0          # some pairs summed directly
+
+
+@pytest.mark.parametrize("walk", ["group", "particle"])
+def test_tree_deterministic_and_targets(plummer, plummer_tree, walk):
+    a1, p1 = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk, n_threads=1)
+    a2, p2 = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk, n_threads=2)
+    assert np.array_equal(a1, a2) and np.array_equal(p1, p2)
+    idx = np.random.default_rng(2).choice(10000, 700, replace=False)
+    at, pt = plummer_tree.accelerations(theta=0.6, G=1.0, walk=walk, targets=idx)
+    assert np.array_equal(at, a1[idx]) and np.array_equal(pt, p1[idx])
+    # a rebuilt tree (same input) and the one-call wrapper give the same bits
+    x, m, eps = plummer[:3]
+    a3, p3 = gravity.accelerations(x, m, eps, theta=0.6, G=1.0, walk=walk, targets=idx)
+    assert np.array_equal(a3, at) and np.array_equal(p3, pt)
+    # relative criterion too
+    r1 = plummer_tree.accelerations(alpha=0.01, a_old=a1, G=1.0, walk=walk, n_threads=1)
+    r2 = plummer_tree.accelerations(alpha=0.01, a_old=a1, G=1.0, walk=walk, n_threads=2,
+                                    targets=idx)
+    assert np.array_equal(r1[0][idx], r2[0]) and np.array_equal(r1[1][idx], r2[1])
+
+
+def test_tree_momentum_and_code_units(plummer, plummer_tree):
+    # the default G is the code-units constant: forces scale by exactly G_CODE / 1
+    from hydro.units import G_CODE
+    a1, p1 = plummer_tree.accelerations(theta=0.5, G=1.0)
+    ac, pc = plummer_tree.accelerations(theta=0.5)
+    assert np.allclose(ac, G_CODE * a1, rtol=1e-15, atol=0)
+    # multipole forces are not pairwise symmetric: sum m a is the force error's net, small
+    # against sum m |a| (measured 1.6e-5 at theta = 0.5 with quadrupoles)
+    m = plummer[1]
+    net = np.abs((m[:, None] * a1).sum(0)).max() / (m[:, None] * np.abs(a1)).sum(0).max()
+    assert net < 1e-4
+
+
+# ------------------------------------------------------------------------ bad input
+
+@pytest.mark.parametrize("solver", ["direct", "accelerations"])
+def test_bad_input(solver):
+    f = getattr(gravity, solver)
+    x = np.random.default_rng(0).normal(size=(10, 3))
+    bad = x.copy()
+    bad[4, 1] = np.nan
+    with pytest.raises(ValueError, match=r"positions of particles \[4\] are NaN"):
+        f(bad, 1.0, 0.1)
+    with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
+        f(x[:, :2], 1.0, 0.1)
+    with pytest.raises(ValueError, match=r"masses of particles \[2\] are negative"):
+        f(x, np.r_[1.0, 1.0, -1.0, np.ones(7)], 0.1)
+    with pytest.raises(ValueError, match=r"masses must be a scalar or have shape \(10,\)"):
+        f(x, np.ones(9), 0.1)
+    with pytest.raises(ValueError, match=r"softening lengths of particles \[0\] are negative"):
+        f(x, 1.0, np.r_[-0.1, np.full(9, 0.1)])
+    with pytest.raises(ValueError, match=r"softening lengths of particles \[9\] are NaN"):
+        f(x, 1.0, np.r_[np.full(9, 0.1), np.inf])
+    with pytest.raises(ValueError, match="G must be finite and positive"):
+        f(x, 1.0, 0.1, G=-1.0)
+    with pytest.raises(ValueError, match=r"targets \[10\] are not particle indices"):
+        f(x, 1.0, 0.1, targets=[0, 10])
+    with pytest.raises(ValueError, match="boolean targets mask"):
+        f(x, 1.0, 0.1, targets=np.ones(3, bool))
+
+
+def test_tree_bad_parameters():
+    x = np.random.default_rng(0).normal(size=(50, 3))
+    tree = gravity.Tree(x, 1.0, 0.01)
+    with pytest.raises(ValueError, match="theta must be finite and positive"):
+        tree.accelerations(theta=0.0)
+    with pytest.raises(ValueError, match="alpha must be finite and positive"):
+        tree.accelerations(alpha=-0.01, a_old=np.ones((50, 3)))
+    with pytest.raises(ValueError, match=r"a_old must have shape \(50, 3\)"):
+        tree.accelerations(alpha=0.01, a_old=np.ones((10, 3)))
+    with pytest.raises(ValueError, match=r"a_old of particles \[3\] is NaN"):
+        tree.accelerations(alpha=0.01, a_old=np.r_[np.ones(3), np.nan, np.ones(46)])
+    with pytest.raises(ValueError, match="a_old is given without alpha"):
+        tree.accelerations(a_old=np.ones((50, 3)))
+    with pytest.raises(ValueError, match="walk must be"):
+        tree.accelerations(walk="fast")
+    with pytest.raises(ValueError, match="leaf_size must be at least 1"):
+        gravity.Tree(x, 1.0, 0.01, leaf_size=0)
