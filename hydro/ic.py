@@ -153,3 +153,60 @@ def sedov_blast(n, energy=1.0, density=1.0, box=1.0, gamma=5.0 / 3.0, seed=0, t_
     from .thermo import entropy_from_energy
     A = entropy_from_energy(u, density, gamma)   # glass: rho ~ density to 1 %
     return Particles(pos, 0.0, m, A), b
+
+
+# ------------------------------------------------------------------ self-gravitating spheres
+def evrard_sphere(n, mass=1.0, radius=1.0, seed=0):
+    """Evrard (1988) cold gas sphere, rho(r) = M / (2 pi R^2 r) for r < R: (Particles, None).
+
+    A glass cube [-R, R]^3 is cut to the sphere r < R and stretched radially, r -> R (r/R)^(3/2),
+    which turns the uniform M(r) ~ r^3 into M(r) ~ r^2 (rho ~ 1/r). About n particles (the
+    cut keeps pi/6 of a glass of 6n/pi), equal masses M/n_kept, at rest. The caller sets the
+    specific energy (Evrard: u = 0.05 G M / R) from the estimator's density.
+    """
+    m_glass = int(np.ceil(n * 6.0 / np.pi))
+    x = 2.0 * glass(m_glass, 1.0, seed=seed) - 1.0
+    r = np.sqrt((x ** 2).sum(axis=1))
+    keep = np.argsort(r)[:n]                     # the n innermost: exactly n particles
+    x, r = x[keep], r[keep]
+    r_out = r.max() * (1 + 1e-12)
+    s = (r / r_out) ** 1.5 / np.maximum(r / r_out, 1e-300)
+    pos = radius * x / r_out * s[:, None]
+    return Particles(pos, 0.0, mass / n, 1.0), None
+
+
+def plummer_sphere(n, mass=1.0, a=1.0, G=1.0, seed=0, r_max=None, kind=None):
+    """A Plummer sphere in equilibrium (isotropic distribution function f ~ (-E)^(7/2)):
+    (Particles, None), collisionless (``kind``: hydro.particles.DARK by default).
+
+    Radii from the inverted M(r) (truncated at r_max, default 20 a), velocities
+    v = q v_esc(r) with q drawn from g(q) ~ q^2 (1 - q^2)^(7/2) by rejection (Aarseth, Henon &
+    Wielen 1974), isotropic directions; shifted to the centre-of-mass frame. Units: those of
+    mass, a and G.
+    """
+    from .particles import DARK
+    rng = np.random.default_rng(seed)
+    r_max = 20.0 * a if r_max is None else r_max
+    top = r_max ** 3 / (r_max ** 2 + a ** 2) ** 1.5
+    X = top * rng.random(n)
+    r = a / np.sqrt(X ** (-2.0 / 3.0) - 1.0)
+    pos = r[:, None] * _directions(rng, n)
+    q = np.empty(n)
+    todo = np.arange(n)
+    while todo.size:                              # rejection: max of g is below 0.1
+        x1, x2 = rng.random(todo.size), rng.random(todo.size)
+        ok = 0.1 * x2 < x1 ** 2 * (1.0 - x1 ** 2) ** 3.5
+        q[todo[ok]] = x1[ok]
+        todo = todo[~ok]
+    v_esc = np.sqrt(2.0 * G * mass / np.sqrt(r ** 2 + a ** 2))
+    vel = (q * v_esc)[:, None] * _directions(rng, n)
+    pos -= pos.mean(axis=0)
+    vel -= vel.mean(axis=0)
+    return Particles(pos, vel, mass / n, 0.0, DARK if kind is None else kind), None
+
+
+def _directions(rng, n):
+    mu = rng.uniform(-1.0, 1.0, n)
+    ph = rng.uniform(0.0, 2.0 * np.pi, n)
+    s = np.sqrt(1.0 - mu * mu)
+    return np.column_stack([s * np.cos(ph), s * np.sin(ph), mu])

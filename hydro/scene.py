@@ -5,7 +5,8 @@ A scene has the sections
     [scene]          name, description
     [domain]         box (length, scalar or list), periodic (bool)
     [units]          system: "code" (kpc, Msun, km/s) or "none" (dimensionless)
-    [ic]             kind (glass | sod | sedov), n (number of gas particles), seed, and the
+    [ic]             kind (glass | sod | sedov | evrard | plummer), n (number of particles),
+                     seed, and the
                      kind's own keys (see IC_KEYS)
     [hydro]          estimator ("sph" | "dtfe") and its parameters, gamma, viscosity, step factors
     [effects.NAME]   one table per effect (hydro.effects.REGISTRY), with its parameters
@@ -39,7 +40,8 @@ SECTIONS = {
                "periodic": Key("bool", True, "periodic box (false: open domain)")},
     "units": {"system": choice(sorted(U.SYSTEMS), "none",
                                "'code' = kpc, Msun, km/s; 'none' = dimensionless")},
-    "ic": {"kind": Key("choice", "glass", "initial condition", choices=("glass", "sedov", "sod")),
+    "ic": {"kind": Key("choice", "glass", "initial condition",
+                       choices=("glass", "sedov", "sod", "evrard", "plummer")),
            "n": Key("int", 4096, "number of gas particles", lo=4),
            "seed": non_negative("int", 0, "random seed of the initial condition")},
     "hydro": {"estimator": choice(("sph", "dtfe"), "sph", "density estimator"),
@@ -94,6 +96,15 @@ IC_KEYS = {
             "p_left": positive("float", 1.0, "left pressure"),
             "rho_right": positive("float", 0.25, "right density"),
             "p_right": positive("float", 0.1795, "right pressure")},
+    "evrard": {"mass": positive("quantity:mass", 1.0, "sphere mass [mass]"),
+               "radius": positive("quantity:length", 1.0, "sphere radius [length]"),
+               "u_factor": positive("float", 0.05, "specific energy u = u_factor G M / R "
+                                    "(Evrard 1988: 0.05)")},
+    "plummer": {"mass": positive("quantity:mass", 1.0, "total mass [mass]"),
+                "a": positive("quantity:length", 1.0, "Plummer scale length [length]"),
+                "r_max": positive("quantity:length", None, "truncation radius (default 20 a)",
+                                  optional=True),
+                "particle_kind": choice(("dark", "star"), "dark", "kind of the particles")},
     "sedov": {"energy": positive("quantity:energy", 1.0, "blast energy [energy]"),
               "density": positive("quantity:density", 1.0, "background density"),
               "n_inject": Key("int", None, "particles that receive the energy (default 1 for "
@@ -273,6 +284,13 @@ def _check_together(r: dict, source, overridden) -> None:
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) % 2 or round(ratio) < 2:
             raise InputError(f"{w('ic', 'length')} = {show(r['ic']['length'])}: the tube length "
                              f"must be an even multiple of the width {show(r['ic']['width'])}")
+    if ic["kind"] in ("evrard", "plummer") and q["domain"]["periodic"]:
+        raise InputError(f"{w('domain', 'periodic')} = true: an isolated {ic['kind']} sphere "
+                         "needs an open domain; set domain.periodic = false")
+    if ic["kind"] == "plummer" and "gravity" in r["effects"] and \
+            r["effects"]["gravity"].get(f"softening_{ic['particle_kind']}") is None:
+        raise InputError(f"{w('ic', 'particle_kind')} = {show(ic['particle_kind'])}: set "
+                         f"effects.gravity.softening_{ic['particle_kind']} for these particles")
     if ic["kind"] == "sedov" and ic["n_inject"] is not None and ic["n_inject"] > ic["n"]:
         raise InputError(f"{w('ic', 'n_inject')} = {ic['n_inject']}: more than the "
                          f"{ic['n']} particles; choose n_inject <= ic.n")
@@ -442,6 +460,14 @@ def build(resolved: dict):
                                         icq["seed"], icq["u_background"], n_inject)
         # the IC's entropies encode u at the nominal density: keep u, not A
         u0 = specific_energy(particles.entropy, icq["density"], gamma)
+    elif kind == "evrard":
+        particles, box = IC.evrard_sphere(icq["n"], icq["mass"], icq["radius"], icq["seed"])
+        u0 = np.full(icq["n"], icq["u_factor"] * system.G * icq["mass"] / icq["radius"])
+    elif kind == "plummer":
+        from .particles import DARK, STAR
+        particles, box = IC.plummer_sphere(icq["n"], icq["mass"], icq["a"], system.G,
+                                           icq["seed"], icq["r_max"],
+                                           DARK if icq["particle_kind"] == "dark" else STAR)
     else:  # pragma: no cover - resolve() refuses unknown kinds
         raise ValueError(kind)
     rho_floor, _ = _mass_density(h["rho_floor"], q, system)

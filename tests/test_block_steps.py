@@ -8,6 +8,7 @@ import pytest
 from hydro import scene as S
 from hydro.analytic.sedov import kinetic_radius
 from hydro.blocks import BlockTimeline
+from hydro.effects.base import Effect
 from hydro.ic import glass
 from hydro.particles import Particles
 from hydro.run import Runner
@@ -136,3 +137,36 @@ def test_block_steps_do_not_depend_on_the_thread_count(monkeypatch):
                     sim.particles.entropy.copy()))
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
+
+
+class _UniformField(Effect):
+    """A uniform acceleration g: in its presence the same flow runs in a frame falling with
+    g (Galilean invariance), so v_with - v_without = g t for every particle."""
+    name = "uniform-field"
+
+    def __init__(self, g):
+        super().__init__()
+        self.g = np.asarray(g, dtype=float)
+
+    def accelerations(self, sim):
+        return np.broadcast_to(self.g, sim.particles.pos.shape).copy()
+
+
+def test_woken_particles_keep_the_kick_consistent():
+    """A hot particle in a glass (blast): its neighbours are woken by the limiter. Run with
+    and without a uniform field g: measured max |v_g - v_0 - g t| / (g t) = 1.4e-3 (6e-4
+    without the limiter: round-off amplified by the blast); dropping the woken particles'
+    kick correction gives 2.9e-2."""
+    g = np.array([2.0, 0.0, 0.0])
+    out = []
+    for field in (g, 0.0 * g):
+        A = np.ones(512)
+        A[0] = 300.0
+        sim = Simulation(Particles(glass(512, 1.0, seed=3), 0.0, 1 / 512, A), "sph", box=1.0,
+                         timestepping="block", dt_max=0.05, effects=[_UniformField(field)])
+        while sim.t < 0.1 - 1e-12:
+            sim.step()
+        assert sim.synchronised and sim.blocks.level.max() - sim.blocks.level.min() >= 3
+        out.append(sim.particles.vel.copy())
+    err = np.abs(out[0] - out[1] - g * 0.1).max() / (2.0 * 0.1)
+    assert err < 4e-3

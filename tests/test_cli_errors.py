@@ -20,7 +20,7 @@ SCENE_OF_KIND = {"glass": "two-phase-box-small", "sod": "sod", "sedov": "sedov",
                  "evrard": "evrard", "plummer": "plummer"}
 WRONG_UNIT = {"time": "'1 kpc'", "length": "'1 Myr'", "temperature": "'1 kpc'",
               "density": "'1 K'", "energy": "'1 K'", "pressure": "'1 K'",
-              "specific_energy": "'1 K'"}
+              "specific_energy": "'1 K'", "mass": "'1 kpc'"}
 
 
 def bad_values(key) -> list[str]:

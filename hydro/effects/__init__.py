@@ -1,14 +1,16 @@
 """Physics effects selected by name (see hydro.effects.base for the hooks).
 
 Every category has a "none" choice: an effect whose model is "none" (or an effect the scene
-does not list) is never called. Later issues add gravity, star formation, feedback and H2.
+does not list) is never called. gravity (self-gravity, hydro.gravity) and halo (a static
+potential); later issues add star formation, feedback and H2.
 """
 from __future__ import annotations
 
 from .base import Effect
 from .cooling import Cooling
+from .gravity import Gravity, Halo
 
-REGISTRY: dict[str, type[Effect]] = {"cooling": Cooling}
+REGISTRY: dict[str, type[Effect]] = {"cooling": Cooling, "gravity": Gravity, "halo": Halo}
 
 
 def make_effect(name: str, params: dict) -> Effect:
@@ -18,4 +20,4 @@ def make_effect(name: str, params: dict) -> Effect:
     return REGISTRY[name](**params)
 
 
-__all__ = ["Effect", "Cooling", "REGISTRY", "make_effect"]
+__all__ = ["Effect", "Cooling", "Gravity", "Halo", "REGISTRY", "make_effect"]

@@ -1,0 +1,199 @@
+"""Self-gravity (seed ch. 2.2) as an effect: the hydro.gravity tree (or direct sum) over every
+particle with mass, gas and collisionless alike.
+
+Softening (the seed is silent; reference sheet section 1.3): cubic-spline softening with the
+pair support eps_i + eps_j (Fi). Gas softening is the SPH smoothing length h (Fi's
+``eps_is_h``: two gas particles of equal h then have the support 2h of the SPH kernel) or a
+fixed length; stars and dark matter have fixed softenings per kind. The choice is recorded in
+every snapshot (the effect's parameters are part of the resolved scene).
+
+Accelerations are computed for the active particles (all for global steps; the block-step
+active set otherwise) from a tree of all particles rebuilt each step (0.05 s per 1e5
+particles). The potential energy 1/2 sum m_i Phi_i (self terms excluded) enters the energy
+monitor; it is exact at synchronisation points, where every particle is active.
+The collisionless particles' time-step limit is eta sqrt(eps_i / |a_i|) (gas has the
+acceleration limit of the hydro core with its h).
+
+Units: the simulation's (G from its unit system: 4.30091e-6 kpc (km/s)^2/Msun in code units,
+1 in units = "none").
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..particles import DARK, GAS, STAR
+from ..schema import InputError, Key, choice, positive, show
+from .base import Effect
+
+
+class Gravity(Effect):
+    name = "gravity"
+    schema = {
+        "method": choice(("tree", "direct"), "tree", "tree, or the O(N^2) direct sum (reference)"),
+        "theta": Key("float", 0.5, "Barnes-Hut opening angle (eq. 2.1, read as l/d > theta)",
+                     lo=0.0, lo_open=True, hi=2.0),
+        "alpha": positive("float", None, "relative opening criterion of eq. 2.2 (instead of "
+                          "theta after the first step; Fi: 0.01)", optional=True),
+        "quadrupole": Key("bool", True, "quadrupole moments in the tree (Fi's default: off)"),
+        "softening_gas": Key("quantity:length", "h", "gas softening: 'h' (the SPH smoothing "
+                             "length, Fi's eps_is_h) or a fixed length", lo=0.0, lo_open=True,
+                             choices=("h",)),
+        "softening_star": positive("quantity:length", None, "star softening [length]",
+                                   optional=True),
+        "softening_dark": positive("quantity:length", None, "dark-matter softening [length]",
+                                   optional=True),
+        "eta": positive("float", 0.25, "time-step factor of collisionless particles: "
+                        "dt = eta sqrt(eps / |a|)"),
+    }
+
+    @classmethod
+    def check_scene(cls, params, resolved, where):
+        if params["softening_gas"] == "h" and resolved["hydro"]["estimator"] != "sph":
+            raise InputError(f"{where('softening_gas')} = 'h': gas softening = h needs the SPH "
+                             "estimator; give a fixed length for DTFE")
+
+    def setup(self, sim):
+        self.G = sim.units.G
+        self.phi = np.zeros(sim.particles.n)
+        self.a_last = None
+        self._eps_kind = {}
+        for kind, key in ((STAR, "softening_star"), (DARK, "softening_dark")):
+            if (sim.particles.kind == kind).any() and self.params[key] is None:
+                raise ValueError(f"the gravity effect needs {key} for the "
+                                 f"{int((sim.particles.kind == kind).sum())} particles of that "
+                                 "kind; set effects.gravity." + key)
+            self._eps_kind[kind] = self.params[key]
+
+    def softening(self, sim) -> np.ndarray:
+        """(N,) softening lengths eps_i (pair support eps_i + eps_j)."""
+        p = sim.particles
+        eps = np.empty(p.n)
+        ng = sim.n_gas
+        g = self.params["softening_gas"]
+        eps[:ng] = sim.dens.h if g == "h" else g
+        for kind, e in self._eps_kind.items():
+            if e is not None:
+                eps[p.kind == kind] = e
+        return eps
+
+    def accelerations(self, sim):
+        from .. import gravity
+        p = sim.particles
+        eps = self.softening(sim)
+        active = sim.active
+        targets = None if isinstance(active, slice) else active
+        if self.params["method"] == "direct":
+            acc, phi = gravity.direct(p.pos, p.mass, eps, G=self.G, targets=targets)
+        else:
+            alpha = self.params["alpha"]
+            acc, phi = gravity.accelerations(
+                p.pos, p.mass, eps, theta=self.params["theta"], alpha=alpha,
+                a_old=self.a_last if alpha is not None else None,
+                quadrupole=self.params["quadrupole"], G=self.G, targets=targets)
+        out = np.zeros_like(p.pos)
+        sel = slice(None) if targets is None else targets
+        out[sel] = acc
+        self.phi[sel] = phi
+        if self.params["alpha"] is not None:
+            # |a_old| of eq. 2.2: each particle's gravitational acceleration when it was last
+            # active (none before the first step: Barnes-Hut then, as in Fi)
+            if self.a_last is None:
+                self.a_last = np.zeros_like(p.pos)
+            self.a_last[sel] = acc
+        return out
+
+    def energy(self, sim):
+        return 0.5 * float((sim.particles.mass * self.phi).sum())
+
+    def timestep(self, sim):
+        p = sim.particles
+        dt = np.full(p.n, np.inf)
+        ng = sim.n_gas
+        if ng < p.n:
+            eps = self.softening(sim)[ng:]
+            a = np.sqrt((sim.acc[ng:] ** 2).sum(axis=1))
+            with np.errstate(divide="ignore"):
+                dt[ng:] = self.params["eta"] * np.sqrt(eps / a)
+        return dt
+
+    def describe(self):
+        return {"name": self.name, **self.params}
+
+    def state(self):
+        return {}
+
+
+class Halo(Effect):
+    """A static halo potential (hydro.gravity.potentials) centred on ``centre``."""
+
+    name = "halo"
+    schema = {
+        "profile": choice(("nfw", "cored-gaussian", "plummer", "hernquist"), "cored-gaussian",
+                          "halo profile: NFW (eq. 2.27), the cored halo with a Gaussian cut-off "
+                          "(eqs. 3.13 read with r_core^2, 4.3, 5.4, 6.35), Plummer, Hernquist"),
+        "rho_s": positive("quantity:density", None, "NFW scale density", optional=True),
+        "r_s": positive("quantity:length", None, "NFW scale radius", optional=True),
+        "rho0": positive("quantity:density", None, "cored-gaussian central density",
+                         optional=True),
+        "r_core": positive("quantity:length", None, "cored-gaussian core radius",
+                           optional=True),
+        "r_cut": positive("quantity:length", None, "cored-gaussian cut-off radius",
+                          optional=True),
+        "mass": positive("quantity:mass", None, "Plummer / Hernquist mass", optional=True),
+        "a": positive("quantity:length", None, "Plummer / Hernquist scale length",
+                      optional=True),
+        "centre": Key("box", [0.0, 0.0, 0.0], "centre of the halo [length]", choices=()),
+        "timestep_fraction": positive("float", 0.01, "limit each particle's step to this "
+                                      "fraction of the circular orbit period 2 pi sqrt(r/|a|) at "
+                                      "its radius"),
+    }
+    NEEDS = {"nfw": ("rho_s", "r_s"), "cored-gaussian": ("rho0", "r_core", "r_cut"),
+             "plummer": ("mass", "a"), "hernquist": ("mass", "a")}
+
+    @classmethod
+    def check_scene(cls, params, resolved, where):
+        prof = params["profile"]
+        need = cls.NEEDS[prof]
+        missing = [k for k in need if params[k] is None]
+        extra = [k for k in ("rho_s", "r_s", "rho0", "r_core", "r_cut", "mass", "a")
+                 if k not in need and params[k] is not None]
+        if missing or extra:
+            raise InputError(f"{where('profile')} = {show(prof)}: needs "
+                             f"{', '.join(need)}" + (f" (missing {', '.join(missing)})" if
+                                                     missing else "") +
+                             (f"; {', '.join(extra)} belong to other profiles" if extra else ""))
+
+    def setup(self, sim):
+        from .. import gravity
+        q = self.params
+        G = sim.units.G
+        prof = q["profile"]
+        if prof == "nfw":
+            self.potential = gravity.NFW(q["rho_s"], q["r_s"], G=G)
+        elif prof == "cored-gaussian":
+            self.potential = gravity.CoredGaussian(q["rho0"], q["r_core"], q["r_cut"], G=G)
+        elif prof == "plummer":
+            self.potential = gravity.Plummer(q["mass"], q["a"], G=G)
+        else:
+            self.potential = gravity.Hernquist(q["mass"], q["a"], G=G)
+        c = np.asarray(q["centre"], dtype=float)
+        self.centre = np.broadcast_to(c, (sim.particles.ndim,)).copy()
+
+    def _r(self, sim):
+        d = sim.particles.pos - self.centre
+        return d, np.sqrt((d * d).sum(axis=1))
+
+    def accelerations(self, sim):
+        d, _ = self._r(sim)
+        return self.potential.acceleration(d)
+
+    def energy(self, sim):
+        _, r = self._r(sim)
+        return float((sim.particles.mass * self.potential.potential(r)).sum())
+
+    def timestep(self, sim):
+        d, r = self._r(sim)
+        a = np.sqrt((self.potential.acceleration(d) ** 2).sum(axis=1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dt = self.params["timestep_fraction"] * 2 * np.pi * np.sqrt(r / a)
+        return np.where(np.isfinite(dt) & (dt > 0), dt, np.inf)
