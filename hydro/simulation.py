@@ -396,6 +396,8 @@ class Simulation:
 
     def energy(self) -> dict:
         """Kinetic, thermal, effect-stored and total energy, and what effects injected."""
+        if self.forces is None:
+            self.compute()            # the effects' energies (potentials) need their forces
         e = {"kinetic": self.kinetic_energy(), "thermal": self.thermal_energy()}
         e["effects"] = sum(x.energy(self) for x in self._hooks["energy"])
         e["injected"] = sum(x.energy_change(self) for x in self._hooks["energy_change"])
