@@ -32,7 +32,7 @@ from . import parallel, smoothing
 from . import tree as _tree
 from .kernel import SUPPORT, kernel, kernel_dh
 from .neighbours import (Neighbours, Pairs, buffers, check_support, from_solve, group,
-                         leaf_max, pairs_from_gather, support_radii)
+                         leaf_max, pairs_from_gather, scatter_pairs, support_radii)
 
 
 
@@ -51,6 +51,9 @@ class Estimate:
     iterations constraint evaluations (Newton or bisection steps) per particle
     gathers    neighbour gathers per particle (1 unless the first search radius was short)
     converged  False where h was capped (see sph.smoothing) or the iteration cap was hit
+    active     None (every particle solved) or the boolean mask of the solved particles; the
+               others have h = h_guess, rho, f, drho_dh, residual NaN, iterations and
+               gathers 0, converged True, empty gather rows (see :func:`estimate`)
     """
     rho: np.ndarray
     h: np.ndarray
@@ -66,6 +69,7 @@ class Estimate:
     rho_sym: np.ndarray | None = None
     neighbours: Neighbours | None = None
     pairs: Pairs | None = None
+    active: np.ndarray | None = None
 
     @property
     def n_unconverged(self) -> int:
@@ -73,8 +77,9 @@ class Estimate:
 
     @property
     def max_residual(self) -> float:
-        """Largest relative constraint residual among the converged particles."""
-        r = np.abs(self.residual[self.converged])
+        """Largest relative constraint residual among the converged (active) particles."""
+        ok = self.converged if self.active is None else self.converged & self.active
+        r = np.abs(self.residual[ok])
         return float(r.max()) if r.size else 0.0
 
 
@@ -175,7 +180,7 @@ def _check_parameters(n_neighbours, rho_floor, m, ndim):
 def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: float = 0.0,
              h_guess=None, symmetrized: bool = False, neighbours: bool = True,
              pairs: bool = False, tol: float = 1e-13, max_iter: int = 100, sort: bool = True,
-             leaf_size: int = 12, threads: int | None = None) -> Estimate:
+             leaf_size: int = 12, threads: int | None = None, active=None) -> Estimate:
     """SPH density with adaptive smoothing lengths (seed eqs. 2.3, 2.6, 2.8, 7.2).
 
     Parameters
@@ -192,10 +197,41 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
     max_iter : cap on constraint evaluations per particle.
     sort, leaf_size : tree options (sph.tree); results do not depend on them beyond round-off.
     threads : worker threads (default: numba's thread count); results do not depend on it.
+    active : None (solve every particle) or the targets of an individual-time-step substep,
+        an index array or an (N,) boolean mask; needs ``h_guess`` (see below).
+
+    Active subset. With ``active`` = A, h_i (eq. 2.6), rho_i (eq. 2.3), d rho_i / d h_i and
+    f_i (eq. 2.8) are solved for i in A only; every particle's position and mass still enter
+    the sums as a neighbour. The inactive particles keep h_j = h_guess[j] (their current h)
+    and get rho, f, drho_dh and residual NaN (the caller holds their last values; NaN keeps
+    a stale value from passing for a new one), iterations = gathers = 0, converged True.
+    The active particles' results equal those of the full call with the same positions,
+    masses and h_guess bit for bit: each leaf's search radius is still set by all its
+    members' h_guess, and the candidates come in the same order with the same arithmetic.
+    ``neighbours``: the gather lists of the active particles (empty rows for the others).
+    ``pairs``: every pair i < j with i or j in A and r_ij < 2 max(h_i, h_j), h of an
+    inactive particle being its h_guess: the pairs in the active particles' gather lists
+    and the scatter pairs (inactive j with 2 h_i <= r_ij < 2 h_j, found in the same tree
+    walk, bounded by the tree nodes' largest inactive support), the latter after the former.
+    Cost: the tree build plus work proportional to |A| (leaves without an active member are
+    skipped; a leaf with few active members walks the tree per member, see
+    sph.smoothing.ALONE_AT_MOST). Only active particles are checked for duplicate positions.
+    ``symmetrized`` is not available with ``active``. An all-true mask is the full call.
     """
     x, m, b, _ = _prepare(positions, masses, box)
     n, ndim = x.shape
     _check_parameters(float(n_neighbours), float(rho_floor), m, ndim)
+    act = None if active is None else _active_mask(active, n)
+    if act is not None:
+        if h_guess is None:
+            raise ValueError("active needs h_guess: the inactive particles' current smoothing "
+                             "lengths (and the active ones' starting guesses)")
+        if symmetrized:
+            raise ValueError("symmetrized=True is not available with active")
+        H_in = support_radii(h_guess, n)
+        check_support(np.where(act, 0.0, H_in), b)
+        if act.all():
+            act = None
     Mr = float(m.mean() * n_neighbours)
     cvol = smoothing.volume_constant(ndim)
     t = _tree.build(x, b, leaf_size=leaf_size, sort=sort)
@@ -224,9 +260,16 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
         hg = support_radii(h_guess, n)[t.row_orig] / SUPPORT
         margin = 1.05
     emit = neighbours or pairs
+    act_rows = H_sc = None
+    if act is not None:
+        act_rows = act[t.row_orig]
+        if pairs:
+            H_sc = np.where(act_rows, 0.0, SUPPORT * hg)
     h, rho, drho, resid, evals, gathers, status, dup, *lists = smoothing.solve(
         t, m[t.row_orig], hg, Mr, float(rho_floor), R_cap, h_start, margin, float(tol),
-        int(max_iter), threads, emit=emit)
+        int(max_iter), threads, emit=emit, active=act_rows, H_scatter=H_sc)
+    if act_rows is not None:
+        h = np.where(act_rows, h, hg)
     if dup.any():
         rows = np.flatnonzero(dup)
         same = np.array(smoothing.coincident(t, rows), dtype=np.int64).reshape(-1, 2)
@@ -241,14 +284,44 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
                    drho_dh=_to_input(t, drho), residual=_to_input(t, resid),
                    iterations=_to_input(t, evals), gathers=_to_input(t, gathers),
                    converged=_to_input(t, status == smoothing.CONVERGED),
-                   n_neighbours=float(n_neighbours), rho_floor=float(rho_floor), box=b)
+                   n_neighbours=float(n_neighbours), rho_floor=float(rho_floor), box=b,
+                   active=act)
     if symmetrized:
         res.rho_sym = _to_input(t, _kernel_sums(t, m[t.row_orig], h, True, threads)[0])
     if emit:    # the gather lists come with the h solve; the pairs follow from them
         nb = from_solve(t, lists[0], threads)
         res.neighbours = nb if neighbours else None
-        res.pairs = pairs_from_gather(nb, SUPPORT * res.h, threads) if pairs else None
+        if pairs and act is None:
+            res.pairs = pairs_from_gather(nb, SUPPORT * res.h, threads)
+        elif pairs:
+            # an inactive row is empty, so its H is 0: no pair is left to its row
+            res.pairs = _join(pairs_from_gather(nb, np.where(act, SUPPORT * res.h, 0.0),
+                                                threads), scatter_pairs(t, lists[1]))
     return res
+
+
+def _active_mask(active, n):
+    """(N,) boolean mask from an index array or a boolean mask."""
+    a = np.asarray(active)
+    if a.dtype == np.bool_:
+        if a.shape != (n,):
+            raise ValueError(f"a boolean active mask must have shape ({n},); got {a.shape}")
+        return a.copy()
+    if a.ndim != 1 or (a.size and not np.issubdtype(a.dtype, np.integer)):
+        raise ValueError("active must be a 1-d array of particle indices or an (N,) boolean "
+                         f"mask; got dtype {a.dtype}, shape {a.shape}")
+    if a.size and (a.min() < 0 or a.max() >= n):
+        raise ValueError(f"active indices must lie in [0, {n}); got {a.min()}..{a.max()}")
+    mask = np.zeros(n, dtype=bool)
+    mask[a.astype(np.int64)] = True
+    return mask
+
+
+def _join(p, q):
+    if q.n == 0:
+        return p
+    return Pairs(np.concatenate([p.i, q.i]), np.concatenate([p.j, q.j]),
+                 np.concatenate([p.dx, q.dx]), np.concatenate([p.r, q.r]))
 
 
 def density(positions, masses, n_neighbours: float = 50, box=None, rho_floor: float = 0.0,

@@ -86,6 +86,18 @@ def group(tree, leaf, radius, support, node_support, use_support, stack, rows, c
 
 
 @njit(cache=True)
+def near(tree, leaf, xq, radius, support, node_support, use_support, stack, rows, cpos, d2):
+    """collect_near (one member's walk) with buffers enlarged as needed, as :func:`group`."""
+    cnt = _tree.collect_near(tree, leaf, xq, radius, support, node_support, use_support, stack,
+                             rows, cpos)
+    if cnt > rows.size:
+        rows, cpos, d2 = buffers(2 * cnt, tree.pos.shape[1])
+        cnt = _tree.collect_near(tree, leaf, xq, radius, support, node_support, use_support,
+                                 stack, rows, cpos)
+    return cnt, rows, cpos, d2
+
+
+@njit(cache=True)
 def leaf_max(tree, leaf, values):
     perm = tree.perm
     v = 0.0
@@ -242,6 +254,37 @@ def pairs_from_gather(nb: Neighbours, H, n_threads=None) -> Pairs:
                    np.empty((P, nb.dx.shape[1])), np.empty(P))
     parallel.run(_pairs_pass, n, nb.offsets, nb.indices, nb.dx, nb.r, H, True, pstart, I, J, DX,
                  R, n_threads=n_threads)
+    return Pairs(I, J, DX, R)
+
+
+@njit(nogil=True, cache=True)
+def _orient(row, jrow, dx, r, ne, orig, p, I, J, DX, R):
+    """Scatter entries (storage rows a -> b, dx = x_a - x_b) as pairs (min, max) in the
+    caller's order with dx = x_min - x_max, written from slot p on."""
+    for k in range(ne):
+        a, b = orig[row[k]], orig[jrow[k]]
+        if a < b:
+            I[p], J[p] = a, b
+            DX[p] = dx[k]
+        else:
+            I[p], J[p] = b, a
+            DX[p] = -dx[k]
+        R[p] = r[k]
+        p += 1
+
+
+def scatter_pairs(tree, chunks) -> Pairs:
+    """Pairs from the per-chunk scatter entries of the active-subset h solve
+    (sph.smoothing.solve with H_scatter): an active i and an inactive j with
+    2 h_i <= r_ij < 2 h_j, each found once (only i's walk can find it)."""
+    P = sum(int(c[4]) for c in chunks)
+    D = tree.pos.shape[1]
+    I, J, DX, R = (np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int64),
+                   np.empty((P, D)), np.empty(P))
+    p = 0
+    for c in chunks:
+        _orient(*c, tree.row_orig, p, I, J, DX, R)
+        p += int(c[4])
     return Pairs(I, J, DX, R)
 
 

@@ -43,6 +43,7 @@ from numba import njit
 from . import parallel
 from . import tree as _tree
 from .neighbours import buffers, group, leaf_max
+from .neighbours import near as near_walk
 from .kernel import SUPPORT, shape, shape_derivative, sigma
 
 CONVERGED, CAPPED, MAX_ITER = 0, 1, 2
@@ -242,26 +243,78 @@ def _emit_alone(r, H2, rows, d2, cnt, pos, box, hbox, ne, e_row, e_j, e_dx, e_r)
     return ne
 
 
+@njit(cache=True)
+def _emit_scatter(r, H2, crow, cpos, d2, cnt, H_sc, pos, wr, box, hbox, ns, s_row, s_j, s_dx,
+                  s_r):
+    """Append member r's scatter entries: candidates j with 2 h_r <= r_rj < H_sc[j], i.e. the
+    inactive j whose own support reaches r although r's does not reach j (H_sc is 0 for the
+    active particles, whose pairs with r come from the gather lists)."""
+    ndim = pos.shape[1]
+    for k in range(cnt):
+        Hj = H_sc[crow[k]]
+        if d2[k] < H2 or d2[k] >= Hj * Hj:
+            continue
+        s_row[ns] = r
+        s_j[ns] = crow[k]
+        s_r[ns] = np.sqrt(d2[k])
+        for a in range(ndim):
+            dd = pos[r, a] - cpos[a, k]
+            if wr:
+                dd = _tree.wrap(dd, box[a], hbox[a])
+            s_dx[ns, a] = dd
+        ns += 1
+    return ns
+
+
+@njit(cache=True)
+def _candidates(tree, leaf, mass, R, crow, cnt, scatter, H_sc, cm, near, d, m):
+    """Masses of the candidates crow[:cnt] (buffers enlarged as needed) and whether member
+    separations need the minimum-image wrap (within R, or within the candidates' own scatter
+    supports H_sc)."""
+    if cm.size < crow.size:
+        cm, d, m = np.empty(crow.size), np.empty(crow.size), np.empty(crow.size)
+        near = np.empty(crow.size, dtype=np.int64)
+    reach = R
+    for k in range(cnt):
+        cm[k] = mass[crow[k]]
+        if scatter and H_sc[crow[k]] > reach:
+            reach = H_sc[crow[k]]
+    return cm, near, d, m, _tree.group_needs_wrap(tree, leaf, reach)
+
+
 @njit(nogil=True, cache=True)
 def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, tol, max_iter,
-           emit, h, rho, drho, resid, evals, gathers, status, dup):
-    """Solve eq. 2.6 for every particle (storage-row order).
+           emit, leaf_ids, act, leaf_nact, few, H_sc, node_H_sc, h, rho, drho, resid, evals,
+           gathers, status, dup):
+    """Solve eq. 2.6 for every particle (storage-row order), or for the active ones.
 
     The particles of a leaf share one candidate list gathered within R = 2 h margin of the
     leaf, h being the largest member's h_guess (e.g. the previous step's) or, without
     guesses, the previous leaf's last solution (neighbours along the Morton curve have
     similar h) unless that differs much from a local estimate (_local_h). A member whose root
     lies beyond R/2 is finished on its own with a growing radius, capped at R_cap.
-    Work items b0..b1 are blocks of LEAF_BLOCK leaves; outputs are written per row.
-    With ``emit`` the gather lists (r < 2 h, j != i) are taken from the candidates the solve
-    already holds and returned as (rows, neighbour rows, dx = x_i - x_j, r, count), so that
-    no second tree walk is needed.
+    Work items b0..b1 are blocks of LEAF_BLOCK leaves of ``leaf_ids``; outputs are written
+    per row. With ``emit`` the gather lists (r < 2 h, j != i) are taken from the candidates
+    the solve already holds and returned as (rows, neighbour rows, dx = x_i - x_j, r, count),
+    so that no second tree walk is needed.
+
+    Active subset (``act`` a boolean per row; size 0: every particle). Only the leaves in
+    ``leaf_ids`` (those with an active member, ``leaf_nact`` of them) are visited and only
+    their active members solved; R is still set by every member's h_guess, so an active
+    particle sees the same candidates in the same order and gets the same h, bit for bit, as
+    in the full solve. A leaf with at most ``few`` active members walks the tree once per
+    active member (collect_near, around the member instead of the leaf's box). With
+    ``H_sc`` (size N: 2 h_guess of the inactive particles, 0 for the active ones) the walks
+    also collect every inactive j whose support reaches the leaf (node bound ``node_H_sc``)
+    and the scatter entries (r_ij >= 2 h_i, r_ij < 2 h_j) are returned as a second list.
     """
-    pos, perm, start, end, leaves = tree.pos, tree.perm, tree.start, tree.end, tree.leaves
+    pos, perm, start, end = tree.pos, tree.perm, tree.start, tree.end
     n, ndim = pos.shape
-    nl = leaves.size
+    nl = leaf_ids.size
     cvol = 4.0 * math.pi / 3.0 if ndim == 3 else math.pi
     have_guess = h_guess.size == n
+    subset = act.size == n
+    scatter = H_sc.size == n
     stack = np.empty(_tree._STACK, dtype=np.int64)
     crow, cpos, d2 = buffers(256, ndim)
     cm = np.empty(256)
@@ -274,16 +327,27 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
     cnt1 = 0
     cap = 1
     if emit and b1 > b0:
-        l_end = leaves[min(nl, b1 * LEAF_BLOCK) - 1]
-        rows_in = end[l_end] - start[leaves[b0 * LEAF_BLOCK]]
+        l_stop = min(nl, b1 * LEAF_BLOCK)
+        if subset:
+            rows_in = 0
+            for li in range(b0 * LEAF_BLOCK, l_stop):
+                rows_in += leaf_nact[li]
+        else:
+            rows_in = end[leaf_ids[l_stop - 1]] - start[leaf_ids[b0 * LEAF_BLOCK]]
         cap = max(1, int(rows_in * 1.5 * Mr / max(mass.mean(), 1e-300)))
     e_row, e_j, e_dx, e_r = (np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64),
                              np.empty((cap, ndim)), np.empty(cap))
+    cap_s = max(1, cap // 8) if scatter else 1
+    s_row, s_j, s_dx, s_r = (np.empty(cap_s, dtype=np.int64), np.empty(cap_s, dtype=np.int64),
+                             np.empty((cap_s, ndim)), np.empty(cap_s))
     ne = 0
+    ns = 0
+    cnt = 0
+    wr = False
     for b in range(b0, b1):
         h_prev = -1.0
         for li in range(b * LEAF_BLOCK, min(nl, (b + 1) * LEAF_BLOCK)):
-            leaf = leaves[li]
+            leaf = leaf_ids[li]
             if have_guess:
                 hl = leaf_max(tree, leaf, h_guess)
             else:
@@ -293,15 +357,21 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
                 if 0.25 * hl < h_prev < 2.0 * hl:
                     hl = h_prev
             R = min(SUPPORT * hl * margin, R_cap)
-            cnt, crow, cpos, d2 = group(tree, leaf, R, d2, d2, False, stack, crow, cpos, d2)
-            if cm.size < crow.size:
-                cm, d, m = np.empty(crow.size), np.empty(crow.size), np.empty(crow.size)
-                near = np.empty(crow.size, dtype=np.int64)
-            for k in range(cnt):
-                cm[k] = mass[crow[k]]
-            wr = _tree.group_needs_wrap(tree, leaf, R)
+            per_member = subset and leaf_nact[li] <= few
+            if not per_member:
+                cnt, crow, cpos, d2 = group(tree, leaf, R, H_sc, node_H_sc, scatter, stack,
+                                            crow, cpos, d2)
+                cm, near, d, m, wr = _candidates(tree, leaf, mass, R, crow, cnt, scatter, H_sc,
+                                                 cm, near, d, m)
             for t in range(start[leaf], end[leaf]):
                 r = perm[t]
+                if subset and not act[r]:
+                    continue
+                if per_member:
+                    cnt, crow, cpos, d2 = near_walk(tree, leaf, pos[r], R, H_sc, node_H_sc,
+                                                    scatter, stack, crow, cpos, d2)
+                    cm, near, d, m, wr = _candidates(tree, leaf, mass, R, crow, cnt, scatter,
+                                                     H_sc, cm, near, d, m)
                 _tree.member_distance2(tree, pos[r], cpos, cnt, wr, d2)
                 nc = 0
                 for k in range(cnt):
@@ -344,26 +414,57 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
                         e_row, e_j, e_dx, e_r = _grow(e_row, e_j, e_dx, e_r, ne + nc)
                         ne = _emit_group(r, H2, crow, cpos, d2, near, nc, pos, wr, box, hbox,
                                          ne, e_row, e_j, e_dx, e_r)
-    return e_row, e_j, e_dx, e_r, ne
+                    if scatter:
+                        s_row, s_j, s_dx, s_r = _grow(s_row, s_j, s_dx, s_r, ns + cnt)
+                        ns = _emit_scatter(r, H2, crow, cpos, d2, cnt, H_sc, pos, wr, box,
+                                           hbox, ns, s_row, s_j, s_dx, s_r)
+    return e_row, e_j, e_dx, e_r, ne, s_row, s_j, s_dx, s_r, ns
+
+
+ALONE_AT_MOST = 2   # active members up to which a leaf walks the tree per member (measured)
 
 
 def solve(tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, tol, max_iter,
-          n_threads=None, emit=False):
+          n_threads=None, emit=False, active=None, H_scatter=None, few=None):
     """Solve eq. 2.6 for every particle (storage-row order), see _solve.
 
     Returns h, rho, drho_dh, phi/Mr, evaluations, gathers, status, duplicate flag, and with
     ``emit`` also the gather lists: a list of per-chunk (row, neighbour row, dx, r, count)
     in storage rows, each grouped by row (sph.neighbours.from_solve turns them into CSR).
+
+    ``active`` (boolean per storage row, or None for all): solve only those; the outputs of
+    the other rows are left as initialised (h, rho, drho, phi NaN; counts 0; status
+    CONVERGED). ``H_scatter`` (with ``active`` and ``emit``): the supports 2 h of the inactive
+    particles (0 for the active ones) whose scatter entries to return, as a second list of
+    per-chunk (row, inactive row, dx, r, count). ``few``: see _solve (default ALONE_AT_MOST).
     """
     n = tree.pos.shape[0]
-    out = (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64),
-           np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int8), np.zeros(n, dtype=np.bool_))
-    n_blocks = (tree.leaves.size + LEAF_BLOCK - 1) // LEAF_BLOCK
+    out = (np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan),
+           np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+           np.zeros(n, dtype=np.int8), np.zeros(n, dtype=np.bool_))
+    none_i, none_f = np.empty(0, dtype=np.int64), np.empty(0)
+    if active is None:
+        leaf_ids, act, nact, few = tree.leaves, np.empty(0, dtype=np.bool_), none_i, 0
+    else:
+        act = np.ascontiguousarray(active, dtype=np.bool_)
+        per_leaf = np.add.reduceat(act[tree.perm].astype(np.int64), tree.start[tree.leaves]) \
+            if tree.leaves.size else none_i
+        keep = per_leaf > 0
+        leaf_ids, nact = tree.leaves[keep], per_leaf[keep].astype(np.int64)
+        few = ALONE_AT_MOST if few is None else int(few)
+    scatter = emit and H_scatter is not None
+    H_sc = np.ascontiguousarray(H_scatter, dtype=np.float64) if scatter else none_f
+    node_H_sc = _tree.node_max(tree, H_sc) if scatter else none_f
+    n_blocks = (leaf_ids.size + LEAF_BLOCK - 1) // LEAF_BLOCK
     parts = parallel.run(_solve, n_blocks, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start,
-                         margin, tol, max_iter, bool(emit), *out, n_threads=n_threads)
+                         margin, tol, max_iter, bool(emit), leaf_ids, act, nact, few, H_sc,
+                         node_H_sc, *out, n_threads=n_threads)
     if not emit:
         return out
-    return out + ([p for p in parts if p[4] > 0],)
+    lists = [p[:5] for p in parts if p[4] > 0]
+    if not scatter:
+        return out + (lists,)
+    return out + (lists, [p[5:] for p in parts if p[9] > 0])
 
 
 @njit(cache=True)

@@ -358,3 +358,66 @@ def member_distance2(tree, xi, cpos, cnt, needs_wrap, out):
             d0 = x0 - c0[k]
             d1 = x1 - c1[k]
             out[k] = d0 * d0 + d1 * d1
+
+
+@njit(cache=True)
+def collect_near(tree, leaf, xq, radius, support, node_support, use_support, stack, out_row,
+                 out_pos):
+    """As collect_group, for one member at xq of ``leaf``: rows j with |xq - x_j| below
+    ``radius`` (or, with use_support, below max(radius, support[j])), pruned by the distance
+    to xq instead of the leaf's box, so it collects ~5 times fewer candidates than the group
+    when a leaf has a single member to serve. out_pos[:, k] is the image of x_j nearest to the
+    leaf (as collect_group stores it), so that member_distance2 on these candidates does the
+    same arithmetic as on the group's: the hits within ``radius`` of xq come in the same
+    order with bit-identical squared distances."""
+    pos, perm, start, end, child = tree.pos, tree.perm, tree.start, tree.end, tree.child
+    center, half, box, hbox = tree.center, tree.half, tree.box, tree.hbox
+    ndim = pos.shape[1]
+    cap = out_row.size
+    cnt = 0
+    sh = np.zeros(3)
+    stack[0] = 0
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        rn = radius
+        if use_support and node_support[node] > rn:
+            rn = node_support[node]
+        rn *= 1.0 + _PRUNE
+        s = 0.0
+        for a in range(ndim):
+            d = abs(wrap(xq[a] - center[node, a], box[a], hbox[a])) - half[node, a]
+            if d > 0.0:
+                s += d * d
+        if s >= rn * rn:
+            continue
+        c = child[node]
+        if c >= 0:
+            stack[sp] = c
+            stack[sp + 1] = c + 1
+            sp += 2
+            continue
+        for t in range(start[node], end[node]):
+            row = perm[t]
+            s = 0.0
+            for a in range(ndim):
+                d = wrap(xq[a] - pos[row, a], box[a], hbox[a])
+                s += d * d
+            lim = radius
+            if use_support and support[row] > lim:
+                lim = support[row]
+            lim *= 1.0 + _PRUNE
+            if s < lim * lim:
+                if cnt < cap:
+                    out_row[cnt] = row
+                    for a in range(ndim):
+                        d = pos[row, a] - center[leaf, a]
+                        sh[a] = 0.0
+                        if d > hbox[a]:
+                            sh[a] = -box[a]
+                        elif d < -hbox[a]:
+                            sh[a] = box[a]
+                        out_pos[a, cnt] = pos[row, a] + sh[a]
+                cnt += 1
+    return cnt
