@@ -268,8 +268,6 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
     h, rho, drho, resid, evals, gathers, status, dup, *lists = smoothing.solve(
         t, m[t.row_orig], hg, Mr, float(rho_floor), R_cap, h_start, margin, float(tol),
         int(max_iter), threads, emit=emit, active=act_rows, H_scatter=H_sc)
-    if act_rows is not None:
-        h = np.where(act_rows, h, hg)
     if dup.any():
         rows = np.flatnonzero(dup)
         same = np.array(smoothing.coincident(t, rows), dtype=np.int64).reshape(-1, 2)
@@ -280,10 +278,21 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
     # a capped h no longer follows the constraint: it is a constant, so the grad-h factor is 1
     # (without this, forces at the cap are not the gradient of the thermal energy)
     f[status == smoothing.CAPPED] = 1.0
-    res = Estimate(rho=_to_input(t, rho), h=_to_input(t, h), f=_to_input(t, f),
-                   drho_dh=_to_input(t, drho), residual=_to_input(t, resid),
-                   iterations=_to_input(t, evals), gathers=_to_input(t, gathers),
-                   converged=_to_input(t, status == smoothing.CONVERGED),
+    if act_rows is None:
+        def put(a, _):
+            return _to_input(t, a)
+    else:   # only the active rows are copied out (O(|A|) beyond the fill)
+        ra = np.flatnonzero(act_rows)
+        oa = t.row_orig[ra]
+
+        def put(a, fill):
+            out = np.full(n, fill, dtype=a.dtype) if np.ndim(fill) == 0 else fill.copy()
+            out[oa] = a[ra]
+            return out
+    res = Estimate(rho=put(rho, np.nan), h=put(h, np.asarray(h_guess, dtype=np.float64)),
+                   f=put(f, np.nan), drho_dh=put(drho, np.nan), residual=put(resid, np.nan),
+                   iterations=put(evals, 0), gathers=put(gathers, 0),
+                   converged=put(status == smoothing.CONVERGED, True),
                    n_neighbours=float(n_neighbours), rho_floor=float(rho_floor), box=b,
                    active=act)
     if symmetrized:

@@ -1,0 +1,171 @@
+"""Cost of sph.estimate for an active subset (individual time steps) per active particle.
+
+A substep of a block-time-step integrator: the particles have drifted by ~1 % of h since the
+last full step, whose h is the guess (and the inactive particles' h). For N = 64000 in a
+periodic unit cube (Poisson, and a glass tiled from sph.make_glass), N_nb = 50, we time
+
+    sph.estimate(x, m, box=1, h_guess=h, neighbours=True, pairs=True, active=A)
+
+for |A|/N = 1 %, 10 %, 100 %, A scattered (uniformly random) or clustered (the |A| particles
+nearest the box centre, a ball), against the all-active call (active=None) in the same
+process, runs interleaved, best of --repeat. Reported per set and selection:
+
+    t          wall time of the call (tree build included)
+    ratio      (t / |A|) / (t_all / N): cost per active particle relative to the full call
+    ratio_nb   the same with the tree build (timed separately, sph.tree.build) taken off both
+               calls: the part of the cost that the active subset controls
+    pairs      pairs returned, of which scatter pairs (r_ij >= 2 h_i of the active member)
+
+``--tune`` also times the scattered selections for several values of
+sph.smoothing.ALONE_AT_MOST (leaves with at most that many active members walk the tree
+per member; the default was chosen from this).
+
+    python experiments/bench_sph_active.py [--n 64000] [--repeat 5] [--threads 2] [--tune]
+        [--sets poisson glass]
+
+Writes experiments/output/bench_sph_active.json.
+
+Measured (2026-12-16, 2 threads on a 2-core machine shared with other jobs, load ~3-7, so
+absolute times are noisy; the ratios come from interleaved runs in one process):
+
+RESULTS_PLACEHOLDER
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numba
+import numpy as np
+
+import sph
+from sph import smoothing
+from sph import tree as sph_tree
+
+N_NB = 50
+OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "output",
+                   "bench_sph_active.json")
+
+
+def glass(n):
+    """Periodic glass of n points: a glass of n / 8^k points, tiled 2 x 2 x 2 k times."""
+    base = n
+    while base > 32768:
+        assert base % 8 == 0, "n must be a glass size times 8^k"
+        base //= 8
+    g = sph.make_glass(base, 3, iterations=40, seed=7)
+    while len(g) < n:
+        g = np.vstack([(g + np.array(s)) / 2 for s in np.ndindex(2, 2, 2)])
+    return g
+
+
+def selections(x, rng):
+    """Active index sets: scattered (random) and clustered (a ball around the centre)."""
+    n = len(x)
+    d = x - 0.5
+    order = np.argsort((d ** 2).sum(1), kind="stable")
+    out = {}
+    for frac in (0.01, 0.1, 1.0):
+        k = int(round(frac * n))
+        out[f"scattered {frac:.0%}"] = np.sort(rng.choice(n, k, replace=False))
+        out[f"clustered {frac:.0%}"] = np.sort(order[:k])
+    return out
+
+
+def timed(f):
+    t0 = time.perf_counter()
+    r = f()
+    return time.perf_counter() - t0, r
+
+
+def run_set(name, x, threads, repeat, tune, rng):
+    n = len(x)
+    m = np.full(n, 1.0 / n)
+    h = sph.estimate(x, m, n_neighbours=N_NB, box=1.0, threads=threads).h
+    x = np.mod(x + 0.01 * h[:, None] * rng.standard_normal(x.shape), 1.0)   # a drift
+    x[x >= 1.0] = 0.0
+    sel = selections(x, rng)
+
+    def call(A):
+        return sph.estimate(x, m, n_neighbours=N_NB, box=1.0, h_guess=h, neighbours=True,
+                            pairs=True, active=A, threads=threads)
+
+    jobs = {"all (active=None)": None, **sel}
+    for A in jobs.values():
+        call(A)                                               # compile, warm caches
+    best = {k: np.inf for k in jobs}
+    t_tree = np.inf
+    info = {}
+    for _ in range(repeat):
+        t_tree = min(t_tree, timed(lambda: sph_tree.build(x, np.ones(3)))[0])
+        for k, A in jobs.items():
+            t, est = timed(lambda: call(A))
+            best[k] = min(best[k], t)
+            if k not in info:
+                act = np.ones(n, bool) if est.active is None else est.active
+                p = est.pairs
+                own = np.where(act[p.i], p.i, p.j)
+                other = np.where(act[p.i], p.j, p.i)
+                info[k] = {"pairs": int(p.n),
+                           "scatter_pairs": int(((p.r >= 2 * est.h[own]) & ~act[other]).sum())}
+    t_all = best["all (active=None)"]
+    rows = []
+    for k, A in jobs.items():
+        na = n if A is None else len(A)
+        rows.append({"set": name, "selection": k, "n_active": na, "time": best[k],
+                     "ratio": (best[k] / na) / (t_all / n),
+                     "ratio_nb": ((best[k] - t_tree) / na) / ((t_all - t_tree) / n),
+                     **info[k]})
+    tuning = []
+    if tune:
+        for few in (0, 1, 2, 3, 4, 8):
+            smoothing.ALONE_AT_MOST = few
+            for k in ("scattered 1%", "scattered 10%", "clustered 10%"):
+                call(sel[k])
+                t = min(timed(lambda: call(sel[k]))[0] for _ in range(repeat))
+                tuning.append({"set": name, "selection": k, "alone_at_most": few,
+                               "ratio": (t / len(sel[k])) / (t_all / n)})
+        smoothing.ALONE_AT_MOST = 2
+    return rows, tuning, t_tree
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=64000)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--sets", nargs="+", default=["poisson", "glass"])
+    ap.add_argument("--tune", action="store_true")
+    a = ap.parse_args()
+    rng = np.random.default_rng(3)
+    threads = a.threads or numba.get_num_threads()
+    results = {"sph": sph.__file__, "n": a.n, "threads": threads, "machine": platform.processor() or platform.machine(),
+               "load": os.getloadavg(), "rows": [], "tuning": [], "tree_build": {}}
+    for name in a.sets:
+        x = rng.random((a.n, 3)) if name == "poisson" else glass(a.n)
+        rows, tuning, t_tree = run_set(name, x, threads, a.repeat, a.tune, rng)
+        results["rows"] += rows
+        results["tuning"] += tuning
+        results["tree_build"][name] = t_tree
+        print(f"\n{name}, N = {a.n}, {threads} threads, tree build {1e3 * t_tree:.1f} ms")
+        print(f"{'selection':22s} {'|A|':>6s} {'t [ms]':>8s} {'ratio':>6s} {'ratio_nb':>8s} "
+              f"{'pairs':>8s} {'scatter':>7s}")
+        for r in rows:
+            print(f"{r['selection']:22s} {r['n_active']:6d} {1e3 * r['time']:8.1f} "
+                  f"{r['ratio']:6.2f} {r['ratio_nb']:8.2f} {r['pairs']:8d} "
+                  f"{r['scatter_pairs']:7d}")
+        for r in tuning:
+            print(f"  ALONE_AT_MOST = {r['alone_at_most']}: {r['selection']:16s} "
+                  f"ratio {r['ratio']:.2f}")
+    results["load_after"] = os.getloadavg()
+    os.makedirs(os.path.dirname(OUT), exist_ok=True)
+    with open(OUT, "w") as f:
+        json.dump(results, f, indent=1)
+    print(f"\nwrote {OUT}; load {results['load']} -> {results['load_after']}")
+
+
+if __name__ == "__main__":
+    main()
