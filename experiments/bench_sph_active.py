@@ -14,6 +14,8 @@ process, runs interleaved, best of --repeat. Reported per set and selection:
     ratio      (t / |A|) / (t_all / N): cost per active particle relative to the full call
     ratio_nb   the same with the tree build (timed separately, sph.tree.build) taken off both
                calls: the part of the cost that the active subset controls
+    ratio_cpu, ratio_cpu_nb   the same from the process CPU time (all threads), which the
+               other jobs on a shared machine disturb less than the wall time
     pairs      pairs returned, of which scatter pairs (r_ij >= 2 h_i of the active member)
 
 ``--tune`` also times the scattered selections for several values of
@@ -33,6 +35,7 @@ RESULTS_PLACEHOLDER
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import platform
@@ -76,9 +79,10 @@ def selections(x, rng):
 
 
 def timed(f):
-    t0 = time.perf_counter()
+    """(wall time, CPU time of the process (all threads), result) of f()."""
+    t0, c0 = time.perf_counter(), time.process_time()
     r = f()
-    return time.perf_counter() - t0, r
+    return time.perf_counter() - t0, time.process_time() - c0, r
 
 
 def run_set(name, x, threads, repeat, tune, rng):
@@ -96,14 +100,18 @@ def run_set(name, x, threads, repeat, tune, rng):
     jobs = {"all (active=None)": None, **sel}
     for A in jobs.values():
         call(A)                                               # compile, warm caches
+    gc.collect()
     best = {k: np.inf for k in jobs}
-    t_tree = np.inf
+    cpu = {k: np.inf for k in jobs}
+    t_tree = c_tree = np.inf
     info = {}
     for _ in range(repeat):
-        t_tree = min(t_tree, timed(lambda: sph_tree.build(x, np.ones(3)))[0])
+        t, c, _ = timed(lambda: sph_tree.build(x, np.ones(3)))
+        t_tree, c_tree = min(t_tree, t), min(c_tree, c)
         for k, A in jobs.items():
-            t, est = timed(lambda: call(A))
+            t, c, est = timed(lambda: call(A))
             best[k] = min(best[k], t)
+            cpu[k] = min(cpu[k], c)
             if k not in info:
                 act = np.ones(n, bool) if est.active is None else est.active
                 p = est.pairs
@@ -111,13 +119,18 @@ def run_set(name, x, threads, repeat, tune, rng):
                 other = np.where(act[p.i], p.j, p.i)
                 info[k] = {"pairs": int(p.n),
                            "scatter_pairs": int(((p.r >= 2 * est.h[own]) & ~act[other]).sum())}
-    t_all = best["all (active=None)"]
+                del p, own, other, act
+            del est     # every call starts without a previous result held (same heap state)
+    t_all, c_all = best["all (active=None)"], cpu["all (active=None)"]
     rows = []
     for k, A in jobs.items():
         na = n if A is None else len(A)
         rows.append({"set": name, "selection": k, "n_active": na, "time": best[k],
+                     "cpu": cpu[k],
                      "ratio": (best[k] / na) / (t_all / n),
                      "ratio_nb": ((best[k] - t_tree) / na) / ((t_all - t_tree) / n),
+                     "ratio_cpu": (cpu[k] / na) / (c_all / n),
+                     "ratio_cpu_nb": ((cpu[k] - c_tree) / na) / ((c_all - c_tree) / n),
                      **info[k]})
     tuning = []
     if tune:
@@ -125,11 +138,11 @@ def run_set(name, x, threads, repeat, tune, rng):
             smoothing.ALONE_AT_MOST = few
             for k in ("scattered 1%", "scattered 10%", "clustered 10%"):
                 call(sel[k])
-                t = min(timed(lambda: call(sel[k]))[0] for _ in range(repeat))
+                c = min(timed(lambda: call(sel[k]))[1] for _ in range(repeat))
                 tuning.append({"set": name, "selection": k, "alone_at_most": few,
-                               "ratio": (t / len(sel[k])) / (t_all / n)})
+                               "ratio_cpu": (c / len(sel[k])) / (c_all / n)})
         smoothing.ALONE_AT_MOST = 2
-    return rows, tuning, t_tree
+    return rows, tuning, (t_tree, c_tree)
 
 
 def main():
@@ -150,16 +163,18 @@ def main():
         results["rows"] += rows
         results["tuning"] += tuning
         results["tree_build"][name] = t_tree
-        print(f"\n{name}, N = {a.n}, {threads} threads, tree build {1e3 * t_tree:.1f} ms")
-        print(f"{'selection':22s} {'|A|':>6s} {'t [ms]':>8s} {'ratio':>6s} {'ratio_nb':>8s} "
-              f"{'pairs':>8s} {'scatter':>7s}")
+        print(f"\n{name}, N = {a.n}, {threads} threads, tree build {1e3 * t_tree[0]:.1f} ms "
+              f"(cpu {1e3 * t_tree[1]:.1f} ms)")
+        print(f"{'selection':16s} {'|A|':>6s} {'t [ms]':>8s} {'cpu [ms]':>8s} {'ratio':>6s} "
+              f"{'r_nb':>6s} {'r_cpu':>6s} {'rc_nb':>6s} {'pairs':>8s} {'scatter':>7s}")
         for r in rows:
-            print(f"{r['selection']:22s} {r['n_active']:6d} {1e3 * r['time']:8.1f} "
-                  f"{r['ratio']:6.2f} {r['ratio_nb']:8.2f} {r['pairs']:8d} "
+            print(f"{r['selection'][:16]:16s} {r['n_active']:6d} {1e3 * r['time']:8.1f} "
+                  f"{1e3 * r['cpu']:8.1f} {r['ratio']:6.2f} {r['ratio_nb']:6.2f} "
+                  f"{r['ratio_cpu']:6.2f} {r['ratio_cpu_nb']:6.2f} {r['pairs']:8d} "
                   f"{r['scatter_pairs']:7d}")
         for r in tuning:
             print(f"  ALONE_AT_MOST = {r['alone_at_most']}: {r['selection']:16s} "
-                  f"ratio {r['ratio']:.2f}")
+                  f"cpu ratio {r['ratio_cpu']:.2f}")
     results["load_after"] = os.getloadavg()
     os.makedirs(os.path.dirname(OUT), exist_ok=True)
     with open(OUT, "w") as f:

@@ -7,6 +7,8 @@ Standalone: knows nothing of the hydro core (it shares only the input checks of 
     >>> rho, h = sph.density(x, np.full(4096, 1 / 4096), n_neighbours=50, box=1.0)
     >>> est = sph.estimate(x, 1 / 4096, box=1.0, h_guess=h)    # + f, drho/dh, neighbours
     >>> p = sph.pairs(x, est.h, box=1.0)                        # i < j, r < 2 max(h_i, h_j)
+    >>> sub = sph.estimate(x, 1 / 4096, box=1.0, h_guess=est.h, active=np.arange(40),
+    ...                    pairs=True)                         # substep: 40 active particles
     >>> img, extent = sph.Interpolator(x, 1 / 4096, rho, h, box=1.0).slice(rho, axis=2)
 
 Modules: kernel (M4 spline W, dW/dr, dW/dh), tree (Morton-ordered tree, numba range

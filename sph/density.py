@@ -14,6 +14,12 @@ the gather lists are cut from the candidates the h solve already holds and the s
 are derived from them (sph.neighbours.pairs_from_gather), so one tree walk serves the density,
 the SPH Jacobian and the viscosity pairs (about 30 % faster than separate walks at N = 64000).
 
+Individual time steps: ``estimate(..., h_guess=h, active=A)`` solves h, rho, drho/dh and f for
+the particles in A only (the others keep h_guess and enter as neighbours), at the cost of the
+tree build plus work proportional to |A|, with results bit-identical to the full call's for A;
+its pairs are all pairs touching A, including the scatter pairs that only an inactive
+particle's support closes (see experiments/bench_sph_active.py for the measured cost).
+
 Input checks go through dtfe.validate, so SPH and DTFE reject bad input with the same
 messages; duplicate positions are found as zero-distance candidates of the h solve.
 Units: positions and h in one length unit, masses in one mass unit, rho in mass / length^D.
@@ -216,7 +222,9 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
     Cost: the tree build plus work proportional to |A| (leaves without an active member are
     skipped; a leaf with few active members walks the tree per member, see
     sph.smoothing.ALONE_AT_MOST). Only active particles are checked for duplicate positions.
-    ``symmetrized`` is not available with ``active``. An all-true mask is the full call.
+    ``symmetrized`` is not available with ``active``. An all-true mask is the full call (and
+    its result has ``active`` None); an empty one returns the inputs with no work but the
+    tree build. Units as for the full call; the gather lists' and pairs' dx, r in length.
     """
     x, m, b, _ = _prepare(positions, masses, box)
     n, ndim = x.shape

@@ -197,3 +197,18 @@ def test_argument_checks():
     with pytest.raises(ValueError, match="half the shortest box side"):
         sph.estimate(x, m, box=1.0, h_guess=big, active=[1])
     sph.estimate(x, m, box=1.0, h_guess=big, active=[5])   # an active one's is only a guess
+
+
+def test_empty_subset_and_scalar_guess():
+    x, m, _, hg, _ = _set(3, None)
+    e = sph.estimate(x, m, h_guess=hg, pairs=True, active=[])
+    np.testing.assert_array_equal(e.h, hg)
+    assert np.isnan(e.rho).all() and e.pairs.n == 0 and e.neighbours.indices.size == 0
+    assert e.max_residual == 0.0 and e.n_unconverged == 0
+    # a scalar h_guess: every inactive particle has that h
+    h = float(np.median(hg))
+    full = sph.estimate(x, m, h_guess=h, pairs=True)
+    A = np.arange(0, N, 7)
+    est = sph.estimate(x, m, h_guess=h, pairs=True, active=A)
+    np.testing.assert_array_equal(est.rho[A], full.rho[A])
+    assert (est.h[np.setdiff1d(np.arange(N), A)] == h).all()
