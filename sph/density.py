@@ -282,25 +282,27 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
         same = np.sort(t.row_orig[same], axis=1)
         validate.raise_duplicates(np.unique(same, axis=0))
 
-    f = 1.0 / (1.0 + h / (ndim * (rho + rho_floor)) * drho)
+    # rows to report: all, or the active ones (the solve leaves the others unset)
+    sel = slice(None) if act_rows is None else np.flatnonzero(act_rows)
+    hs, rhos, drhos, st = h[sel], rho[sel], drho[sel], status[sel]
+    f = 1.0 / (1.0 + hs / (ndim * (rhos + rho_floor)) * drhos)
     # a capped h no longer follows the constraint: it is a constant, so the grad-h factor is 1
     # (without this, forces at the cap are not the gradient of the thermal energy)
-    f[status == smoothing.CAPPED] = 1.0
+    f[st == smoothing.CAPPED] = 1.0
     if act_rows is None:
         def put(a, _):
             return _to_input(t, a)
     else:   # only the active rows are copied out (O(|A|) beyond the fill)
-        ra = np.flatnonzero(act_rows)
-        oa = t.row_orig[ra]
+        oa = t.row_orig[sel]
 
         def put(a, fill):
             out = np.full(n, fill, dtype=a.dtype) if np.ndim(fill) == 0 else fill.copy()
-            out[oa] = a[ra]
+            out[oa] = a
             return out
-    res = Estimate(rho=put(rho, np.nan), h=put(h, np.asarray(h_guess, dtype=np.float64)),
-                   f=put(f, np.nan), drho_dh=put(drho, np.nan), residual=put(resid, np.nan),
-                   iterations=put(evals, 0), gathers=put(gathers, 0),
-                   converged=put(status == smoothing.CONVERGED, True),
+    res = Estimate(rho=put(rhos, np.nan), h=put(hs, np.asarray(h_guess, dtype=np.float64)),
+                   f=put(f, np.nan), drho_dh=put(drhos, np.nan),
+                   residual=put(resid[sel], np.nan), iterations=put(evals[sel], 0),
+                   gathers=put(gathers[sel], 0), converged=put(st == smoothing.CONVERGED, True),
                    n_neighbours=float(n_neighbours), rho_floor=float(rho_floor), box=b,
                    active=act)
     if symmetrized:

@@ -421,6 +421,25 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
     return e_row, e_j, e_dx, e_r, ne, s_row, s_j, s_dx, s_r, ns
 
 
+@njit(cache=True)
+def _active_leaves(tree, act):
+    """The leaves (in tree order) with an active member, and their active member counts."""
+    leaves, start, end, perm = tree.leaves, tree.start, tree.end, tree.perm
+    ids = np.empty(leaves.size, dtype=np.int64)
+    cnt = np.empty(leaves.size, dtype=np.int64)
+    k = 0
+    for leaf in leaves:
+        c = 0
+        for t in range(start[leaf], end[leaf]):
+            if act[perm[t]]:
+                c += 1
+        if c > 0:
+            ids[k] = leaf
+            cnt[k] = c
+            k += 1
+    return ids[:k].copy(), cnt[:k].copy()
+
+
 ALONE_AT_MOST = 2   # active members up to which a leaf walks the tree per member (measured)
 
 
@@ -433,24 +452,20 @@ def solve(tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, tol, max_i
     in storage rows, each grouped by row (sph.neighbours.from_solve turns them into CSR).
 
     ``active`` (boolean per storage row, or None for all): solve only those; the outputs of
-    the other rows are left as initialised (h, rho, drho, phi NaN; counts 0; status
+    the other rows are left unset (h, rho, drho, phi arbitrary; counts 0; status
     CONVERGED). ``H_scatter`` (with ``active`` and ``emit``): the supports 2 h of the inactive
     particles (0 for the active ones) whose scatter entries to return, as a second list of
     per-chunk (row, inactive row, dx, r, count). ``few``: see _solve (default ALONE_AT_MOST).
     """
     n = tree.pos.shape[0]
-    out = (np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan),
-           np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
-           np.zeros(n, dtype=np.int8), np.zeros(n, dtype=np.bool_))
+    out = (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64),
+           np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int8), np.zeros(n, dtype=np.bool_))
     none_i, none_f = np.empty(0, dtype=np.int64), np.empty(0)
     if active is None:
         leaf_ids, act, nact, few = tree.leaves, np.empty(0, dtype=np.bool_), none_i, 0
     else:
         act = np.ascontiguousarray(active, dtype=np.bool_)
-        per_leaf = np.add.reduceat(act[tree.perm].astype(np.int64), tree.start[tree.leaves]) \
-            if tree.leaves.size else none_i
-        keep = per_leaf > 0
-        leaf_ids, nact = tree.leaves[keep], per_leaf[keep].astype(np.int64)
+        leaf_ids, nact = _active_leaves(tree, act)
         few = ALONE_AT_MOST if few is None else int(few)
     scatter = emit and H_scatter is not None
     H_sc = np.ascontiguousarray(H_scatter, dtype=np.float64) if scatter else none_f
