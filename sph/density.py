@@ -38,7 +38,7 @@ from . import parallel, smoothing
 from . import tree as _tree
 from .kernel import SUPPORT, kernel, kernel_dh
 from .neighbours import (Neighbours, Pairs, buffers, check_support, from_solve, group,
-                         leaf_max, pairs_from_gather, scatter_pairs, support_radii)
+                         leaf_max, pairs_from_gather, support_radii)
 
 
 
@@ -314,8 +314,8 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
             res.pairs = pairs_from_gather(nb, SUPPORT * res.h, threads)
         elif pairs:
             # an inactive row is empty, so its H is 0: no pair is left to its row
-            res.pairs = _join(pairs_from_gather(nb, np.where(act, SUPPORT * res.h, 0.0),
-                                                threads), scatter_pairs(t, lists[1]))
+            res.pairs = pairs_from_gather(nb, np.where(act, SUPPORT * res.h, 0.0), threads,
+                                          scatter=(t, lists[1]))
     return res
 
 
@@ -334,13 +334,6 @@ def _active_mask(active, n):
     mask = np.zeros(n, dtype=bool)
     mask[a.astype(np.int64)] = True
     return mask
-
-
-def _join(p, q):
-    if q.n == 0:
-        return p
-    return Pairs(np.concatenate([p.i, q.i]), np.concatenate([p.j, q.j]),
-                 np.concatenate([p.dx, q.dx]), np.concatenate([p.r, q.r]))
 
 
 def density(positions, masses, n_neighbours: float = 50, box=None, rho_floor: float = 0.0,

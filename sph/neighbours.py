@@ -86,14 +86,16 @@ def group(tree, leaf, radius, support, node_support, use_support, stack, rows, c
 
 
 @njit(cache=True)
-def near(tree, leaf, xq, radius, support, node_support, use_support, stack, rows, cpos, d2):
-    """collect_near (one member's walk) with buffers enlarged as needed, as :func:`group`."""
-    cnt = _tree.collect_near(tree, leaf, xq, radius, support, node_support, use_support, stack,
-                             rows, cpos)
+def near(tree, leaf, xq, radius, support, node_support, use_support, needs_wrap, stack, rows,
+         cpos, d2):
+    """collect_near (one member's walk, with its squared distances d2) with buffers enlarged
+    as needed, as :func:`group`."""
+    cnt = _tree.collect_near(tree, leaf, xq, radius, support, node_support, use_support,
+                             needs_wrap, stack, rows, cpos, d2)
     if cnt > rows.size:
         rows, cpos, d2 = buffers(2 * cnt, tree.pos.shape[1])
         cnt = _tree.collect_near(tree, leaf, xq, radius, support, node_support, use_support,
-                                 stack, rows, cpos)
+                                 needs_wrap, stack, rows, cpos, d2)
     return cnt, rows, cpos, d2
 
 
@@ -177,7 +179,8 @@ def _csr_fill(row, j, dx, r, ne, orig, offsets, idx, dx2, r2):
         if k == 0 or row[k] != row[k - 1]:
             p = offsets[orig[row[k]]]
         idx[p] = orig[j[k]]
-        dx2[p] = dx[k]
+        for a in range(dx.shape[1]):
+            dx2[p, a] = dx[k, a]
         r2[p] = r[k]
         p += 1
 
@@ -209,10 +212,12 @@ def _pairs_pass(a0, a1, offsets, indices, dx, r, H, fill, pstart, I, J, DX, R):
             if fill:
                 if a < b:
                     I[m], J[m] = a, b
-                    DX[m] = dx[k]
+                    for c in range(dx.shape[1]):
+                        DX[m, c] = dx[k, c]
                 else:
                     I[m], J[m] = b, a
-                    DX[m] = -dx[k]
+                    for c in range(dx.shape[1]):
+                        DX[m, c] = -dx[k, c]
                 R[m] = r[k]
             m += 1
         if not fill:
@@ -236,11 +241,18 @@ def from_solve(tree, chunks, n_threads=None):
     return Neighbours(offsets, idx, dx2, r2)
 
 
-def pairs_from_gather(nb: Neighbours, H, n_threads=None) -> Pairs:
+def pairs_from_gather(nb: Neighbours, H, n_threads=None, scatter=None) -> Pairs:
     """Every unordered pair that appears in either gather list, once, as (i < j) with
     dx = x_i - x_j: exactly the pairs with r_ij < 2 max(h_i, h_j), as :func:`pairs` finds
     them with a tree walk, here without one (grouped by the row that supplies them).
-    H: the supports 2 h the lists were cut with (caller's order)."""
+    H: the supports 2 h the lists were cut with (caller's order); 0 for a particle whose
+    row was not gathered (an inactive one, sph.estimate(active=...)), so that its pairs are
+    kept from the other member's row.
+
+    ``scatter``: None or (tree, per-chunk scatter entries of the active-subset h solve,
+    sph.smoothing.solve with H_scatter): an active i and an inactive j with
+    2 h_i <= r_ij < 2 h_j, each found once (only i's walk can find it), appended after the
+    gather pairs."""
     n = nb.offsets.size - 1
     H = np.ascontiguousarray(H, dtype=np.float64)
     cnt = np.zeros(n, dtype=np.int64)
@@ -250,10 +262,15 @@ def pairs_from_gather(nb: Neighbours, H, n_threads=None) -> Pairs:
     pstart = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(cnt, out=pstart[1:])
     P = int(pstart[-1])
-    I, J, DX, R = (np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int64),
-                   np.empty((P, nb.dx.shape[1])), np.empty(P))
+    chunks = [] if scatter is None else scatter[1]
+    P_all = P + sum(int(c[4]) for c in chunks)
+    I, J, DX, R = (np.empty(P_all, dtype=np.int64), np.empty(P_all, dtype=np.int64),
+                   np.empty((P_all, nb.dx.shape[1])), np.empty(P_all))
     parallel.run(_pairs_pass, n, nb.offsets, nb.indices, nb.dx, nb.r, H, True, pstart, I, J, DX,
                  R, n_threads=n_threads)
+    for c in chunks:
+        _orient(*c, scatter[0].row_orig, P, I, J, DX, R)
+        P += int(c[4])
     return Pairs(I, J, DX, R)
 
 
@@ -265,27 +282,14 @@ def _orient(row, jrow, dx, r, ne, orig, p, I, J, DX, R):
         a, b = orig[row[k]], orig[jrow[k]]
         if a < b:
             I[p], J[p] = a, b
-            DX[p] = dx[k]
+            for c in range(dx.shape[1]):
+                DX[p, c] = dx[k, c]
         else:
             I[p], J[p] = b, a
-            DX[p] = -dx[k]
+            for c in range(dx.shape[1]):
+                DX[p, c] = -dx[k, c]
         R[p] = r[k]
         p += 1
-
-
-def scatter_pairs(tree, chunks) -> Pairs:
-    """Pairs from the per-chunk scatter entries of the active-subset h solve
-    (sph.smoothing.solve with H_scatter): an active i and an inactive j with
-    2 h_i <= r_ij < 2 h_j, each found once (only i's walk can find it)."""
-    P = sum(int(c[4]) for c in chunks)
-    D = tree.pos.shape[1]
-    I, J, DX, R = (np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int64),
-                   np.empty((P, D)), np.empty(P))
-    p = 0
-    for c in chunks:
-        _orient(*c, tree.row_orig, p, I, J, DX, R)
-        p += int(c[4])
-    return Pairs(I, J, DX, R)
 
 
 @njit(cache=True)

@@ -358,7 +358,9 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
                     hl = h_prev
             R = min(SUPPORT * hl * margin, R_cap)
             per_member = subset and leaf_nact[li] <= few
-            if not per_member:
+            if per_member:   # the wrap must hold for any scatter support that may reach
+                wr = _tree.group_needs_wrap(tree, leaf, max(R, node_H_sc[0]) if scatter else R)
+            else:
                 cnt, crow, cpos, d2 = group(tree, leaf, R, H_sc, node_H_sc, scatter, stack,
                                             crow, cpos, d2)
                 cm, near, d, m, wr = _candidates(tree, leaf, mass, R, crow, cnt, scatter, H_sc,
@@ -367,12 +369,13 @@ def _solve(b0, b1, tree, mass, h_guess, Mr, rho_floor, R_cap, h_start, margin, t
                 r = perm[t]
                 if subset and not act[r]:
                     continue
-                if per_member:
+                if per_member:   # candidates and their distances d2 in one walk
                     cnt, crow, cpos, d2 = near_walk(tree, leaf, pos[r], R, H_sc, node_H_sc,
-                                                    scatter, stack, crow, cpos, d2)
-                    cm, near, d, m, wr = _candidates(tree, leaf, mass, R, crow, cnt, scatter,
-                                                     H_sc, cm, near, d, m)
-                _tree.member_distance2(tree, pos[r], cpos, cnt, wr, d2)
+                                                    scatter, wr, stack, crow, cpos, d2)
+                    cm, near, d, m, _ = _candidates(tree, leaf, mass, R, crow, cnt, False,
+                                                    H_sc, cm, near, d, m)
+                else:
+                    _tree.member_distance2(tree, pos[r], cpos, cnt, wr, d2)
                 nc = 0
                 for k in range(cnt):
                     if d2[k] < R * R:

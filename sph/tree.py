@@ -361,21 +361,27 @@ def member_distance2(tree, xi, cpos, cnt, needs_wrap, out):
 
 
 @njit(cache=True)
-def collect_near(tree, leaf, xq, radius, support, node_support, use_support, stack, out_row,
-                 out_pos):
-    """As collect_group, for one member at xq of ``leaf``: rows j with |xq - x_j| below
-    ``radius`` (or, with use_support, below max(radius, support[j])), pruned by the distance
-    to xq instead of the leaf's box, so it collects ~5 times fewer candidates than the group
-    when a leaf has a single member to serve. out_pos[:, k] is the image of x_j nearest to the
-    leaf (as collect_group stores it), so that member_distance2 on these candidates does the
-    same arithmetic as on the group's: the hits within ``radius`` of xq come in the same
-    order with bit-identical squared distances."""
+def collect_near(tree, leaf, xq, radius, support, node_support, use_support, needs_wrap, stack,
+                 out_row, out_pos, out_d2):
+    """As collect_group followed by member_distance2, for the one member at xq of ``leaf``:
+    rows j with |xq - x_j| below ``radius`` (or, with use_support, below max(radius,
+    support[j])), pruned by the distance to xq instead of the leaf's box, so that ~4 times
+    fewer candidates are kept than the group would collect.
+
+    out_pos[:, k] is the image of x_j nearest to the leaf (as collect_group stores it) and
+    out_d2[k] the squared distance from xq to it as member_distance2 computes it with
+    ``needs_wrap`` (which must hold for the leaf within the largest radius asked for, see
+    group_needs_wrap): the hits within ``radius`` come in the same order with bit-identical
+    squared distances as from the group. The image shift is decided per tree leaf where the
+    leaf's box lies clearly on one side of the half-box line, else per particle."""
     pos, perm, start, end, child = tree.pos, tree.perm, tree.start, tree.end, tree.child
     center, half, box, hbox = tree.center, tree.half, tree.box, tree.hbox
     ndim = pos.shape[1]
     cap = out_row.size
     cnt = 0
-    sh = np.zeros(3)
+    nsh = np.zeros(3)
+    per = np.zeros(3, dtype=np.bool_)
+    cp = np.zeros(3)
     stack[0] = 0
     sp = 1
     while sp > 0:
@@ -398,11 +404,34 @@ def collect_near(tree, leaf, xq, radius, support, node_support, use_support, sta
             stack[sp + 1] = c + 1
             sp += 2
             continue
+        for a in range(ndim):   # the shift collect_group would give, for the whole leaf
+            nsh[a] = 0.0
+            per[a] = False
+            if hbox[a] < np.inf:
+                dc = center[node, a] - center[leaf, a]
+                w = half[node, a] + 1e-9 * box[a]
+                if dc - w > hbox[a]:
+                    nsh[a] = -box[a]
+                elif dc + w < -hbox[a]:
+                    nsh[a] = box[a]
+                elif not (dc + w <= hbox[a] and dc - w >= -hbox[a]):
+                    per[a] = True
         for t in range(start[node], end[node]):
             row = perm[t]
             s = 0.0
             for a in range(ndim):
-                d = wrap(xq[a] - pos[row, a], box[a], hbox[a])
+                sh = nsh[a]
+                if per[a]:
+                    dd = pos[row, a] - center[leaf, a]
+                    sh = 0.0
+                    if dd > hbox[a]:
+                        sh = -box[a]
+                    elif dd < -hbox[a]:
+                        sh = box[a]
+                cp[a] = pos[row, a] + sh
+                d = xq[a] - cp[a]
+                if needs_wrap:
+                    d = wrap(d, box[a], hbox[a])
                 s += d * d
             lim = radius
             if use_support and support[row] > lim:
@@ -411,13 +440,8 @@ def collect_near(tree, leaf, xq, radius, support, node_support, use_support, sta
             if s < lim * lim:
                 if cnt < cap:
                     out_row[cnt] = row
+                    out_d2[cnt] = s
                     for a in range(ndim):
-                        d = pos[row, a] - center[leaf, a]
-                        sh[a] = 0.0
-                        if d > hbox[a]:
-                            sh[a] = -box[a]
-                        elif d < -hbox[a]:
-                            sh[a] = box[a]
-                        out_pos[a, cnt] = pos[row, a] + sh[a]
+                        out_pos[a, cnt] = cp[a]
                 cnt += 1
     return cnt
