@@ -212,3 +212,27 @@ def test_empty_subset_and_scalar_guess():
     est = sph.estimate(x, m, h_guess=h, pairs=True, active=A)
     np.testing.assert_array_equal(est.rho[A], full.rho[A])
     assert (est.h[np.setdiff1d(np.arange(N), A)] == h).all()
+
+
+@pytest.mark.parametrize("ndim", [2, 3])
+def test_small_periodic_box_supports_near_half_the_box(ndim):
+    # few particles in a non-cubic box: supports up to ~0.4 L, so leaves need the
+    # minimum-image wrap for their members and for the scatter supports
+    rng = np.random.default_rng(20 + ndim)
+    n = 400 if ndim == 3 else 200
+    L = np.array([1.0, 0.9, 1.1][:ndim])
+    x = rng.random((n, ndim)) * L
+    m = rng.uniform(0.5, 2.0, n)
+    hg = sph.estimate(x, m, box=L, n_neighbours=40).h * (1 + 0.03 * rng.uniform(-1, 1, n))
+    assert 2 * hg.max() > 0.33 * L.min()
+    full = sph.estimate(x, m, box=L, n_neighbours=40, h_guess=hg, pairs=True)
+    for frac in (0.02, 0.2):
+        A = np.flatnonzero(rng.random(n) < frac)
+        est = sph.estimate(x, m, box=L, n_neighbours=40, h_guess=hg, pairs=True, active=A)
+        for k in SOLVED:
+            np.testing.assert_array_equal(getattr(est, k)[A], getattr(full, k)[A], err_msg=k)
+        I, J, dx, r = _brute_pairs(x, np.where(est.active, full.h, hg), L, A)
+        o = np.lexsort((est.pairs.j, est.pairs.i))
+        np.testing.assert_array_equal(est.pairs.i[o], I)
+        np.testing.assert_array_equal(est.pairs.j[o], J)
+        np.testing.assert_allclose(est.pairs.dx[o], dx, rtol=0, atol=1e-15)
