@@ -27,10 +27,41 @@ per member; the default was chosen from this).
 
 Writes experiments/output/bench_sph_active.json.
 
-Measured (2026-12-16, 2 threads on a 2-core machine shared with other jobs, load ~3-7, so
-absolute times are noisy; the ratios come from interleaved runs in one process):
+Run from the repository root (so that ``sph`` is this checkout's), numba caches warm after
+the first run; ~2 min with --tune.
 
-RESULTS_PLACEHOLDER
+Measured 2026-12-16 on the 2-core development machine (shared, load ~1.1-1.5 during these
+runs), N = 64000, best of 7. t: wall time; ratio: wall per active particle / the
+all-active call's; r_cpu: the same in CPU time; rc_nb: CPU with the tree build taken off.
+
+2 threads (the default):        Poisson                        glass
+    selection            t [ms] ratio r_cpu rc_nb    t [ms] ratio r_cpu rc_nb
+    all (active=None)     212   1     1     1         208   1     1     1
+    scattered 1 %         23.0 10.8   7.2   5.0       21.2 10.2   6.9   5.0
+    clustered 1 %         16.0  7.6   4.6   2.4       15.4  7.4   4.6   2.7
+    scattered 10 %        53.2  2.51  2.24  2.06      47.7  2.29  2.13  1.97
+    clustered 10 %        35.7  1.68  1.41  1.21      34.7  1.67  1.41  1.24
+    100 % (either)        207-211, ratio 0.97-0.99 (an all-true mask is the full call)
+1 thread:
+    all (active=None)     410   1                     402   1
+    scattered 1 %         22.7  5.5   (no tree 3.4)   22.0  5.5   (3.7)
+    clustered 1 %         16.4  4.0   (1.9)           15.0  3.7   (1.9)
+    scattered 10 %        87.0  2.12  (1.95)          79.2  1.97  (1.82)
+    clustered 10 %        61.8  1.51  (1.32)          61.5  1.53  (1.37)
+Tree build 9.1 ms (Poisson), 7.6 ms (glass). Scatter pairs at 10 % scattered: 14 % of the
+pairs touching A in the Poisson set (h varies), 0.3 % in the glass.
+
+Reading. The project's target (10 % active: at most 2x per active particle the all-active
+cost) is met for the clustered ball (1.5-1.7x wall, 1.4x CPU) and missed narrowly for a
+scattered random 10 % (2.0-2.1x at 1 thread, 2.3-2.5x wall / 2.1-2.2x CPU at 2 threads).
+The scattered case pays a tree walk per active particle instead of one per 12-particle leaf,
+which touches cold memory (it is latency bound: computing the member distances inside the
+walk and sharing one gather among the active leaves of small nodes gave no measurable gain,
+and ALONE_AT_MOST 1-8 are within noise, see --tune; 0, the leaf's box gather for a single
+member, is 10-20 % slower). At 1 % the tree build and the O(N) set-up (input checks,
+masks, output arrays; ~15 ms CPU, 8-9 ms of it the tree) dominate: about the cost of ~2300
+particles of a full call. Wall-time ratios at 2 threads exceed the CPU ratios because those
+serial parts weigh more in a small call.
 """
 from __future__ import annotations
 
@@ -155,7 +186,8 @@ def main():
     a = ap.parse_args()
     rng = np.random.default_rng(3)
     threads = a.threads or numba.get_num_threads()
-    results = {"sph": sph.__file__, "n": a.n, "threads": threads, "machine": platform.processor() or platform.machine(),
+    results = {"sph": sph.__file__, "n": a.n, "threads": threads,
+               "machine": platform.processor() or platform.machine(),
                "load": os.getloadavg(), "rows": [], "tuning": [], "tree_build": {}}
     for name in a.sets:
         x = rng.random((a.n, 3)) if name == "poisson" else glass(a.n)
