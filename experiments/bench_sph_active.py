@@ -54,11 +54,13 @@ pairs touching A in the Poisson set (h varies), 0.3 % in the glass.
 Reading. The project's target (10 % active: at most 2x per active particle the all-active
 cost) is met for the clustered ball (1.5-1.7x wall, 1.4x CPU) and missed narrowly for a
 scattered random 10 % (2.0-2.1x at 1 thread, 2.3-2.5x wall / 2.1-2.2x CPU at 2 threads).
-The scattered case pays a tree walk per active particle instead of one per 12-particle leaf,
-which touches cold memory (it is latency bound: computing the member distances inside the
-walk and sharing one gather among the active leaves of small nodes gave no measurable gain,
-and ALONE_AT_MOST 1-8 are within noise, see --tune; 0, the leaf's box gather for a single
-member, is 10-20 % slower). At 1 % the tree build and the O(N) set-up (input checks,
+The scattered case pays a tree walk per active particle (~140 node and ~210 particle tests,
+~4.4 us, the same in tree order or random order: compute-bound, not memory-bound) where the
+full call shares one walk among a leaf's members (walk and distances ~1.1 us per particle).
+Tried without measurable gain: member distances computed inside the walk (kept), a
+branch-free inner loop for it, one shared gather for the active leaves of small tree nodes
+(<= 7 %); ALONE_AT_MOST 1-8 are within noise (--tune), 0 (the leaf's box gather for a
+single member) is 10-20 % slower. At 1 % the tree build and the O(N) set-up (input checks,
 masks, output arrays; ~15 ms CPU, 8-9 ms of it the tree) dominate: about the cost of ~2300
 particles of a full call. Wall-time ratios at 2 threads exceed the CPU ratios because those
 serial parts weigh more in a small call.
