@@ -14,6 +14,12 @@ the gather lists are cut from the candidates the h solve already holds and the s
 are derived from them (sph.neighbours.pairs_from_gather), so one tree walk serves the density,
 the SPH Jacobian and the viscosity pairs (about 30 % faster than separate walks at N = 64000).
 
+Individual time steps: ``estimate(..., h_guess=h, active=A)`` solves h, rho, drho/dh and f for
+the particles in A only (the others keep h_guess and enter as neighbours), at the cost of the
+tree build plus work proportional to |A|, with results bit-identical to the full call's for A;
+its pairs are all pairs touching A, including the scatter pairs that only an inactive
+particle's support closes (see experiments/bench_sph_active.py for the measured cost).
+
 Input checks go through dtfe.validate, so SPH and DTFE reject bad input with the same
 messages: coincident positions (found exactly, before the tree is built; the h solve's
 zero-distance candidates remain as a backstop) and sets spanning fewer than D dimensions,
@@ -57,6 +63,9 @@ class Estimate:
     iterations constraint evaluations (Newton or bisection steps) per particle
     gathers    neighbour gathers per particle (1 unless the first search radius was short)
     converged  False where h was capped (see sph.smoothing) or the iteration cap was hit
+    active     None (every particle solved) or the boolean mask of the solved particles; the
+               others have h = h_guess, rho, f, drho_dh, residual NaN, iterations and
+               gathers 0, converged True, empty gather rows (see :func:`estimate`)
     """
     rho: np.ndarray
     h: np.ndarray
@@ -72,6 +81,7 @@ class Estimate:
     rho_sym: np.ndarray | None = None
     neighbours: Neighbours | None = None
     pairs: Pairs | None = None
+    active: np.ndarray | None = None
 
     @property
     def n_unconverged(self) -> int:
@@ -79,8 +89,9 @@ class Estimate:
 
     @property
     def max_residual(self) -> float:
-        """Largest relative constraint residual among the converged particles."""
-        r = np.abs(self.residual[self.converged])
+        """Largest relative constraint residual among the converged (active) particles."""
+        ok = self.converged if self.active is None else self.converged & self.active
+        r = np.abs(self.residual[ok])
         return float(r.max()) if r.size else 0.0
 
 
@@ -181,7 +192,7 @@ def _check_parameters(n_neighbours, rho_floor, m, ndim):
 def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: float = 0.0,
              h_guess=None, symmetrized: bool = False, neighbours: bool = True,
              pairs: bool = False, tol: float = 1e-13, max_iter: int = 100, sort: bool = True,
-             leaf_size: int = 12, threads: int | None = None) -> Estimate:
+             leaf_size: int = 12, threads: int | None = None, active=None) -> Estimate:
     """SPH density with adaptive smoothing lengths (seed eqs. 2.3, 2.6, 2.8, 7.2).
 
     Parameters
@@ -198,12 +209,45 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
     max_iter : cap on constraint evaluations per particle.
     sort, leaf_size : tree options (sph.tree); results do not depend on them beyond round-off.
     threads : worker threads (default: numba's thread count); results do not depend on it.
+    active : None (solve every particle) or the targets of an individual-time-step substep,
+        an index array or an (N,) boolean mask; needs ``h_guess`` (see below).
+
+    Active subset. With ``active`` = A, h_i (eq. 2.6), rho_i (eq. 2.3), d rho_i / d h_i and
+    f_i (eq. 2.8) are solved for i in A only; every particle's position and mass still enter
+    the sums as a neighbour. The inactive particles keep h_j = h_guess[j] (their current h)
+    and get rho, f, drho_dh and residual NaN (the caller holds their last values; NaN keeps
+    a stale value from passing for a new one), iterations = gathers = 0, converged True.
+    The active particles' results equal those of the full call with the same positions,
+    masses and h_guess bit for bit: each leaf's search radius is still set by all its
+    members' h_guess, and the candidates come in the same order with the same arithmetic.
+    ``neighbours``: the gather lists of the active particles (empty rows for the others).
+    ``pairs``: every pair i < j with i or j in A and r_ij < 2 max(h_i, h_j), h of an
+    inactive particle being its h_guess: the pairs in the active particles' gather lists
+    and the scatter pairs (inactive j with 2 h_i <= r_ij < 2 h_j, found in the same tree
+    walk, bounded by the tree nodes' largest inactive support), the latter after the former.
+    Cost: the tree build plus work proportional to |A| (leaves without an active member are
+    skipped; a leaf with few active members walks the tree per member, see
+    sph.smoothing.ALONE_AT_MOST). Only active particles are checked for duplicate positions.
+    ``symmetrized`` is not available with ``active``. An all-true mask is the full call (and
+    its result has ``active`` None); an empty one returns the inputs with no work but the
+    tree build. Units as for the full call; the gather lists' and pairs' dx, r in length.
     """
     x, m, b, _ = _prepare(positions, masses, box)
     validate.check_distinct(x)
     validate.check_full_dimensional(x, b)
     n, ndim = x.shape
     _check_parameters(float(n_neighbours), float(rho_floor), m, ndim)
+    act = None if active is None else _active_mask(active, n)
+    if act is not None:
+        if h_guess is None:
+            raise ValueError("active needs h_guess: the inactive particles' current smoothing "
+                             "lengths (and the active ones' starting guesses)")
+        if symmetrized:
+            raise ValueError("symmetrized=True is not available with active")
+        H_in = support_radii(h_guess, n)
+        check_support(np.where(act, 0.0, H_in), b)
+        if act.all():
+            act = None
     Mr = float(m.mean() * n_neighbours)
     cvol = smoothing.volume_constant(ndim)
     t = _tree.build(x, b, leaf_size=leaf_size, sort=sort)
@@ -229,31 +273,72 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
         hg = support_radii(h_guess, n)[t.row_orig] / SUPPORT
         margin = 1.05
     emit = neighbours or pairs
+    act_rows = H_sc = None
+    if act is not None:
+        act_rows = act[t.row_orig]
+        if pairs:
+            H_sc = np.where(act_rows, 0.0, SUPPORT * hg)
     h, rho, drho, resid, evals, gathers, status, dup, *lists = smoothing.solve(
         t, m[t.row_orig], hg, Mr, float(rho_floor), R_cap, h_start, margin, float(tol),
-        int(max_iter), threads, emit=emit)
+        int(max_iter), threads, emit=emit, active=act_rows, H_scatter=H_sc)
     if dup.any():
         rows = np.flatnonzero(dup)
         same = np.array(smoothing.coincident(t, rows), dtype=np.int64).reshape(-1, 2)
         same = np.sort(t.row_orig[same], axis=1)
         validate.raise_duplicates(np.unique(same, axis=0))
 
-    f = 1.0 / (1.0 + h / (ndim * (rho + rho_floor)) * drho)
+    # rows to report: all, or the active ones (the solve leaves the others unset)
+    sel = slice(None) if act_rows is None else np.flatnonzero(act_rows)
+    hs, rhos, drhos, st = h[sel], rho[sel], drho[sel], status[sel]
+    f = 1.0 / (1.0 + hs / (ndim * (rhos + rho_floor)) * drhos)
     # a capped h no longer follows the constraint: it is a constant, so the grad-h factor is 1
     # (without this, forces at the cap are not the gradient of the thermal energy)
-    f[status == smoothing.CAPPED] = 1.0
-    res = Estimate(rho=_to_input(t, rho), h=_to_input(t, h), f=_to_input(t, f),
-                   drho_dh=_to_input(t, drho), residual=_to_input(t, resid),
-                   iterations=_to_input(t, evals), gathers=_to_input(t, gathers),
-                   converged=_to_input(t, status == smoothing.CONVERGED),
-                   n_neighbours=float(n_neighbours), rho_floor=float(rho_floor), box=b)
+    f[st == smoothing.CAPPED] = 1.0
+    if act_rows is None:
+        def put(a, _):
+            return _to_input(t, a)
+    else:   # only the active rows are copied out (O(|A|) beyond the fill)
+        oa = t.row_orig[sel]
+
+        def put(a, fill):
+            out = np.full(n, fill, dtype=a.dtype) if np.ndim(fill) == 0 else fill.copy()
+            out[oa] = a
+            return out
+    res = Estimate(rho=put(rhos, np.nan), h=put(hs, np.asarray(h_guess, dtype=np.float64)),
+                   f=put(f, np.nan), drho_dh=put(drhos, np.nan),
+                   residual=put(resid[sel], np.nan), iterations=put(evals[sel], 0),
+                   gathers=put(gathers[sel], 0), converged=put(st == smoothing.CONVERGED, True),
+                   n_neighbours=float(n_neighbours), rho_floor=float(rho_floor), box=b,
+                   active=act)
     if symmetrized:
         res.rho_sym = _to_input(t, _kernel_sums(t, m[t.row_orig], h, True, threads)[0])
     if emit:    # the gather lists come with the h solve; the pairs follow from them
         nb = from_solve(t, lists[0], threads)
         res.neighbours = nb if neighbours else None
-        res.pairs = pairs_from_gather(nb, SUPPORT * res.h, threads) if pairs else None
+        if pairs and act is None:
+            res.pairs = pairs_from_gather(nb, SUPPORT * res.h, threads)
+        elif pairs:
+            # an inactive row is empty, so its H is 0: no pair is left to its row
+            res.pairs = pairs_from_gather(nb, np.where(act, SUPPORT * res.h, 0.0), threads,
+                                          scatter=(t, lists[1]))
     return res
+
+
+def _active_mask(active, n):
+    """(N,) boolean mask from an index array or a boolean mask."""
+    a = np.asarray(active)
+    if a.dtype == np.bool_:
+        if a.shape != (n,):
+            raise ValueError(f"a boolean active mask must have shape ({n},); got {a.shape}")
+        return a.copy()
+    if a.ndim != 1 or (a.size and not np.issubdtype(a.dtype, np.integer)):
+        raise ValueError("active must be a 1-d array of particle indices or an (N,) boolean "
+                         f"mask; got dtype {a.dtype}, shape {a.shape}")
+    if a.size and (a.min() < 0 or a.max() >= n):
+        raise ValueError(f"active indices must lie in [0, {n}); got {a.min()}..{a.max()}")
+    mask = np.zeros(n, dtype=bool)
+    mask[a.astype(np.int64)] = True
+    return mask
 
 
 def density(positions, masses, n_neighbours: float = 50, box=None, rho_floor: float = 0.0,
