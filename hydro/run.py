@@ -264,6 +264,8 @@ class Runner:
         gas_fields = {"Density": sim.dens.rho, "SmoothingLength": sim.dens.h,
                       "InternalEnergy": specific_energy(p.entropy[:ng], sim.dens.rho, sim.gamma),
                       "EntropyRate": sim.forces.dAdt, "SignalVelocity": sim.forces.vsig}
+        if sim.dens.f is not None:
+            gas_fields["GradHFactor"] = sim.dens.f
         effects_state = {e.name: e.state() for e in sim.effects if hasattr(e, "state")}
         state = {"RunId": self.run_id, "Step": sim.step_count, "RNG": sim.rng.bit_generator.state,
                  "SnapshotIndex": self.snap_index, "NextSnapshot": self.next_snap,
@@ -311,8 +313,9 @@ class Runner:
         sim.forces = Forces(acc=acc[:sim.n_gas], dAdt=snap.gas("EntropyRate"),
                             vsig=snap.gas("SignalVelocity"), pressure=None, sound=None)
         sim.acc = acc
-        if hasattr(sim.estimator, "_h_prev"):
-            sim.estimator._h_prev = h
+        if hasattr(sim.estimator, "restore"):
+            # what the next substep of block steps keeps for its inactive particles
+            sim.estimator.restore(snap.gas("Density"), h, snap.gas("GradHFactor"))
         for e in sim.effects:
             st = snap.state.get("Effects", {}).get(e.name)
             if st is not None and hasattr(e, "restore"):

@@ -162,7 +162,11 @@ class Simulation:
                 pairs=PairSet(*(np.zeros(0, np.int64),) * 2, *(np.zeros((0, D)),) * 2),
                 h=np.zeros(0))
             return
-        self.dens = self.estimator.compute(p.pos[:ng], p.mass[:ng], self.box)
+        g = self.active_gas
+        if self.estimator.supports_active and not isinstance(g, slice) and g.size < ng:
+            self.dens = self.estimator.compute(p.pos[:ng], p.mass[:ng], self.box, active=g)
+        else:
+            self.dens = self.estimator.compute(p.pos[:ng], p.mass[:ng], self.box)
         self.timing["neighbours"] += self.dens.info.get("time_neighbours", 0.0)
         self.timing["jacobian"] += self.dens.info.get("time_jacobian", 0.0)
         bad = ~(np.isfinite(self.dens.rho) & (self.dens.rho > 0))

@@ -41,6 +41,7 @@ class DensityResult:
     pairs: PairSet
     h: np.ndarray
     info: dict = field(default_factory=dict)
+    f: np.ndarray | None = None     # SPH grad-h factors (eq. 2.8), for restarts
 
 
 class Estimator(ABC):
@@ -50,6 +51,10 @@ class Estimator(ABC):
     #: True if rho(x) is a smooth function of the positions (SPH); False if it jumps where
     #: the neighbour structure changes (DTFE: tessellation flips), see hydro.simulation
     smooth: bool = True
+
+    #: True if compute() accepts ``active`` (indices): then only those particles need
+    #: correct forces (block time steps), and only they pay
+    supports_active = False
 
     @abstractmethod
     def compute(self, pos, mass, box) -> DensityResult:

@@ -74,6 +74,48 @@ def jacobian_rows(nb, f, h, mass, ndim) -> Jacobian:
     return Jacobian(ptr, col, vec)
 
 
+@njit(nogil=True, cache=True)
+def _scatter_entries(I, J, dx, r, h, f, mass, act, ndim, rows, cols, vec):
+    """d rho_b / d x_a = f_b m_a grad_a W(r_ab, h_b) for pairs with a active, b inactive and
+    r_ab < 2 h_b: the entries of inactive rows that forces on active particles need.
+    Returns the number written (rows, cols, vec have room for every pair)."""
+    k = 0
+    for p in range(I.size):
+        i, j = I[p], J[p]
+        if act[i] == act[j]:
+            continue
+        a, b, s = (i, j, 1.0) if act[i] else (j, i, -1.0)   # dx = x_i - x_j
+        if r[p] >= 2.0 * h[b]:
+            continue
+        c = f[b] * mass[a] * kernel_dr(r[p], h[b], ndim) / r[p] * s
+        rows[k] = b
+        cols[k] = a
+        for d in range(dx.shape[1]):
+            vec[k, d] = c * dx[p, d]          # grad_a W = W' (x_a - x_b) / r
+        k += 1
+    return k
+
+
+def active_jacobian(nb, pr, f, h, mass, ndim, act) -> Jacobian:
+    """The SPH Jacobian entries that forces on the active particles need: the active rows
+    (from their gather lists, diagonal included) and, in inactive rows, the entries of
+    active columns (from the pairs touching the active set)."""
+    base = jacobian_rows(nb, f, h, mass, ndim)
+    P = pr.i.size
+    rows, cols, vec = np.empty(P, np.int64), np.empty(P, np.int64), np.empty((P, ndim))
+    k = _scatter_entries(pr.i, pr.j, pr.dx, pr.r, h, f, mass, act, ndim, rows, cols, vec)
+    if k == 0:
+        return base
+    n = base.n
+    base_rows = base.rows()
+    all_rows = np.concatenate([base_rows, rows[:k]])
+    order = np.argsort(all_rows, kind="stable")
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(all_rows, minlength=n), out=ptr[1:])
+    return Jacobian(ptr, np.concatenate([base.col, cols[:k]])[order],
+                    np.concatenate([base.vec, vec[:k]])[order])
+
+
 def pair_vectors(pr, h, mass, ndim) -> np.ndarray:
     B = np.empty_like(pr.dx)
     parallel.run(_pair_vectors, pr.i.size, pr.i, pr.j, pr.dx, pr.r, h, mass, ndim, B)
@@ -97,25 +139,50 @@ class SPHEstimator(Estimator):
         self.n_neighbours = float(n_neighbours)
         self.rho_floor = float(rho_floor)
         self._h_prev = None
+        self._rho = None
+        self._f = None
 
-    def compute(self, pos, mass, box) -> DensityResult:
-        guess = self._h_prev if (self._h_prev is not None and len(self._h_prev) == len(pos)) else None
+    #: compute(..., active=A) solves only the particles A (block time steps)
+    supports_active = True
+
+    def compute(self, pos, mass, box, active=None) -> DensityResult:
+        """Densities, Jacobian and pairs; with ``active`` (indices) only the active particles
+        get new h, rho and f (sph.estimate's active subset): the inactive ones keep the
+        values of their last computation (not predicted), the Jacobian holds what forces on
+        the active particles need (active_jacobian) and the pairs are those touching them."""
+        n = len(pos)
+        guess = self._h_prev if (self._h_prev is not None and len(self._h_prev) == n) else None
+        if active is not None and (guess is None or self._rho is None or len(self._rho) != n):
+            active = None                     # nothing to keep yet: a full computation
         t0 = time.perf_counter()
         est = sph.estimate(pos, mass, n_neighbours=self.n_neighbours, box=box,
-                           rho_floor=self.rho_floor, h_guess=guess, neighbours=True, pairs=True)
+                           rho_floor=self.rho_floor, h_guess=guess, neighbours=True, pairs=True,
+                           active=active)
         t1 = time.perf_counter()
-        self._h_prev = est.h
-        nb = est.neighbours
         ndim = pos.shape[1]
-        jac = jacobian_rows(nb, est.f, est.h, mass, ndim)
+        nb = est.neighbours
         pr = est.pairs
-        B = pair_vectors(pr, est.h, mass, ndim)
+        if est.active is None:
+            rho, h, f = est.rho, est.h, est.f
+            jac = jacobian_rows(nb, f, h, mass, ndim)
+        else:
+            act = est.active
+            rho, h, f = self._rho.copy(), est.h, self._f.copy()
+            rho[act], f[act] = est.rho[act], est.f[act]
+            jac = active_jacobian(nb, pr, f, h, mass, ndim, act)
+        self._h_prev, self._rho, self._f = h, rho, f
+        B = pair_vectors(pr, h, mass, ndim)
         info = {"max_residual": est.max_residual, "unconverged": est.n_unconverged,
                 "mean_neighbours": float(nb.counts.mean()),
                 "time_neighbours": t1 - t0,              # tree, neighbour search, h solve
                 "time_jacobian": time.perf_counter() - t1}
-        return DensityResult(rho=est.rho, jacobian=jac,
-                             pairs=PairSet(pr.i, pr.j, pr.dx, B), h=est.h, info=info)
+        return DensityResult(rho=rho, jacobian=jac, pairs=PairSet(pr.i, pr.j, pr.dx, B), h=h,
+                             info=info, f=f)
+
+    def restore(self, rho, h, f):
+        """The state a restart needs: the last densities, smoothing lengths and grad-h
+        factors (inactive particles of block steps keep them)."""
+        self._rho, self._h_prev, self._f = (np.array(a, dtype=np.float64) for a in (rho, h, f))
 
     def describe(self) -> dict:
         return {"estimator": self.name, "n_neighbours": self.n_neighbours,
