@@ -192,3 +192,15 @@ def test_messages_show_values_as_written():
     assert show([1.0, "a"]) == "[1.0, 'a']" and show(True) == "true"
     with pytest.raises(InputError, match=r"^--set effects.cooling.G0 = -1.0: must be >= 0"):
         S.load("two-phase-box-small", ["effects.cooling.G0=-1.0"])
+
+
+def test_the_process_exits_with_status_2_and_one_line(tmp_path):
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "hydro.cli", "run", "two-phase-box-small",
+                          "--set", "run.t_end=inf", "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True)
+    assert out.returncode == 2
+    assert out.stderr.strip() == ("hydro: error: --set run.t_end = inf: must be finite: a "
+                                  "time > 0; e.g. the default 1.0")
+    assert not (tmp_path / "o").exists()
