@@ -274,6 +274,7 @@ class Runner:
         fields = {"Acceleration": sim.acc}
         if sim.blocks is not None:
             state["Blocks"] = sim.blocks.state()
+            gas_fields["DensityRate"] = sim._rho_rate
             fields.update(TimeBin=sim.blocks.level, TimeBinEnd=sim.blocks.ti_end)
         path = self.out / f"snapshot_{self.snap_index:04d}.hdf5"
         write_snapshot(path, p, sim.t, sim.box, sim.units, gas_fields, self.params, state,
@@ -295,6 +296,8 @@ class Runner:
         if sim.blocks is not None:
             sim.blocks.restore(snap.state["Blocks"], p.fields.pop("TimeBin"),
                                p.fields.pop("TimeBinEnd"))
+            sim._rho_rate = (np.array(snap.gas("DensityRate")) if sim.n_gas else np.zeros(0))
+            sim._t_rho = np.full(sim._rho_rate.size, snap.time)
             sim._needs_levels = False
         if p.n != sim.particles.n:
             raise InputError(f"{path} has {p.n} particles, the scene {sim.particles.n}; "
@@ -303,19 +306,26 @@ class Runner:
         sim.t = snap.time
         sim.step_count = int(snap.state["Step"])
         sim.rng.bit_generator.state = snap.state["RNG"]
-        h = snap.gas("SmoothingLength")
-        if sim.flip_correction:
-            # the next step needs the Jacobian at these positions: recompute it (deterministic,
-            # so identical to the one the uninterrupted run had)
-            sim.dens = sim.estimator.compute(p.pos, p.mass, sim.box)
+        ng = sim.n_gas
+        if ng == 0:                      # collisionless only: no gas fields in the snapshot
+            sim._density()
+            sim.forces = Forces(acc=acc[:0], dAdt=np.zeros(0), vsig=np.zeros(0), pressure=None,
+                                sound=None)
         else:
-            sim.dens = DensityResult(rho=snap.gas("Density"), jacobian=None, pairs=None, h=h)
-        sim.forces = Forces(acc=acc[:sim.n_gas], dAdt=snap.gas("EntropyRate"),
-                            vsig=snap.gas("SignalVelocity"), pressure=None, sound=None)
+            h = snap.gas("SmoothingLength")
+            if sim.flip_correction:
+                # the next step needs the Jacobian at these positions: recompute it
+                # (deterministic, so identical to the one the uninterrupted run had)
+                sim.dens = sim.estimator.compute(p.pos[:ng], p.mass[:ng], sim.box)
+            else:
+                sim.dens = DensityResult(rho=snap.gas("Density"), jacobian=None, pairs=None,
+                                         h=h)
+            sim.forces = Forces(acc=acc[:ng], dAdt=snap.gas("EntropyRate"),
+                                vsig=snap.gas("SignalVelocity"), pressure=None, sound=None)
+            if hasattr(sim.estimator, "restore"):
+                # what the next substep of block steps keeps for its inactive particles
+                sim.estimator.restore(snap.gas("Density"), h, snap.gas("GradHFactor"))
         sim.acc = acc
-        if hasattr(sim.estimator, "restore"):
-            # what the next substep of block steps keeps for its inactive particles
-            sim.estimator.restore(snap.gas("Density"), h, snap.gas("GradHFactor"))
         for e in sim.effects:
             st = snap.state.get("Effects", {}).get(e.name)
             if st is not None and hasattr(e, "restore"):

@@ -120,6 +120,9 @@ class Simulation:
         self.blocks = (BlockTimeline(particles.n, dt_max, max_level, limiter)
                        if timestepping == "block" else None)
         self._needs_levels = self.blocks is not None
+        # block steps: d ln rho / dt and time of each gas particle's last density
+        self._rho_rate = np.zeros(particles.n_gas)
+        self._t_rho = np.zeros(particles.n_gas)
         self.active, self.active_dt, self.active_gas = slice(None), 0.0, slice(None)
         self.t = 0.0
         self.step_count = 0
@@ -165,6 +168,11 @@ class Simulation:
         g = self.active_gas
         if self.estimator.supports_active and not isinstance(g, slice) and g.size < ng:
             self.dens = self.estimator.compute(p.pos[:ng], p.mass[:ng], self.box, active=g)
+            # inactive neighbours: their last density, predicted along their last rate
+            # rho(t) = rho exp((d ln rho/dt) (t - t_rho)) (GADGET's prediction)
+            lag = self.t - self._t_rho
+            lag[g] = 0.0
+            self.dens.rho = self.dens.rho * np.exp(self._rho_rate * lag)
         else:
             self.dens = self.estimator.compute(p.pos[:ng], p.mass[:ng], self.box)
         self.timing["neighbours"] += self.dens.info.get("time_neighbours", 0.0)
@@ -312,6 +320,13 @@ class Simulation:
             vsig[g] = self.forces.vsig[g]
             self.forces = Forces(acc=acc[:ng], dAdt=dAdt, vsig=vsig,
                                  pressure=self.forces.pressure, sound=self.forces.sound)
+            if self.dens.jacobian is not None and ng:
+                # d ln rho / dt of the active gas (complete Jacobian rows), for predicting
+                # its density while it is inactive
+                v = p.vel[:ng] + lag[:ng, None] * a_old[:ng]
+                rate = self.dens.jacobian.dot(v) / self.dens.rho
+                self._rho_rate[g] = rate[g]
+                self._t_rho[g] = self.t
             self.acc = acc
             # closing kick; a woken particle also gives back the part of its opening kick
             # that it did not use (hydro.blocks)

@@ -93,9 +93,9 @@ def test_sedov_with_block_steps_and_the_limiter():
     R_g, dE_g, upd_g = _sedov("global")
     R_b, dE_b, upd_b = _sedov("block")
     R_off, dE_off, _ = _sedov("block", "'off'")
-    # measured (N = 4096, t = 0.02): global R_K 0.24870, dE +1.11e-3; block R_K 0.24866
-    # (-1.7e-4), dE +1.16e-3, with 0.129 of the particle updates; without the limiter R_K
-    # 0.24448 (-1.7 %), dE -3.1e-2. Bounds: the 1 % on R_K tightened to what the
+    # measured (N = 4096, t = 0.02): global R_K 0.24870, dE +1.11e-3; block R_K 0.24868
+    # (-1.1e-4), dE +1.30e-3, with 0.129 of the particle updates; without the limiter R_K
+    # 0.24449 (-1.7 %), dE -3.1e-2. Bounds: the 1 % on R_K tightened to what the
     # global run's own energy error allows; the limiter-off failure at half its size.
     assert abs(R_b / R_g - 1) < 1e-3 and abs(dE_b) < 2.5e-3
     assert upd_b < 0.2 * upd_g

@@ -76,3 +76,24 @@ def test_a_pure_nbody_set_needs_a_step_limit():
     sim = Simulation(p, "sph", box=None, dt_max=0.5)
     sim.step()
     assert sim.t == 0.5 and np.allclose(sim.particles.pos, x0 + 0.05, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("stepping", ["global", "block"])
+def test_collisionless_run_resumes_bit_for_bit(tmp_path, stepping):
+    """The plummer scene (dark matter, tree gravity) stopped mid-run and resumed gives the
+    straight run's particles bit for bit, with either time stepping."""
+    from hydro import scene as S
+    from hydro.run import Runner
+    ov = ["ic.n=500", "run.t_end=2.0", "run.snapshot_every=1.0", f"run.timestepping='{stepping}'"]
+    r = S.load("plummer", ov)
+    straight = Runner(r, out=tmp_path / "s", quiet=True)
+    straight.run()
+    first = Runner(r, out=tmp_path / "r", quiet=True)
+    first.run(max_steps=5)
+    assert 0 < first.sim.t < 2.0
+    again = Runner(r, out=tmp_path / "r", resume=True, quiet=True)
+    again.run()
+    for name in ("pos", "vel", "mass", "ids", "kind"):
+        assert np.array_equal(getattr(straight.sim.particles, name),
+                              getattr(again.sim.particles, name)), name
+    assert (again.sim.particles.kind == DARK).all()
