@@ -12,7 +12,7 @@ evrard: the shipped scene (Evrard 1988: M = R = G = 1, rho ~ 1/r, u = 0.05 GM/R,
 softening h): kinetic, thermal, potential and total energy against time through the bounce,
 with the peak thermal energy and its time.
 
-Both write experiments/output/self_gravity/<case>_<timestepping>.{json,png} and print a
+Both write experiments/output/self_gravity/<case>_<timestepping>_n<N>.{json,png} and print a
 summary; the energies are taken where all particles are in step (every step for global
 steps, every synchronisation point for block steps).
 """
@@ -91,7 +91,7 @@ def main(argv=None):
     print(json.dumps(summary, indent=1))
     out = HERE / "output" / "self_gravity"
     out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"{args.case}_{args.timestepping}"
+    stem = out / f"{args.case}_{args.timestepping}_n{args.n}"
     stem.with_suffix(".json").write_text(json.dumps({"summary": summary, "rows": rows}, indent=1))
     import matplotlib
     matplotlib.use("Agg")
