@@ -82,3 +82,35 @@ class Jacobian:
         s = np.zeros((self.n, self.vec.shape[1]))
         np.add.at(s, self.rows(), self.vec)
         return float(np.abs(s).max() / max(np.abs(self.vec).max(), 1e-300))
+
+
+class JacobianSum:
+    """A Jacobian given as the sum of parts (each a Jacobian over the same particles), e.g.
+    the active rows of a block substep plus the entries of inactive rows that forces on the
+    active particles need; it offers what the equation of motion uses."""
+
+    def __init__(self, *parts: Jacobian):
+        self.parts = parts
+
+    @property
+    def n(self) -> int:
+        return self.parts[0].n
+
+    @property
+    def col(self) -> np.ndarray:
+        return np.concatenate([p.col for p in self.parts])
+
+    def transpose_dot(self, w) -> np.ndarray:
+        out = self.parts[0].transpose_dot(w)
+        for p in self.parts[1:]:
+            out += p.transpose_dot(w)
+        return out
+
+    def dot(self, v) -> np.ndarray:
+        out = self.parts[0].dot(v)
+        for p in self.parts[1:]:
+            out += p.dot(v)
+        return out
+
+    def to_dense(self) -> np.ndarray:
+        return sum(p.to_dense() for p in self.parts)

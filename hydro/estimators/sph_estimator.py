@@ -25,7 +25,7 @@ import sph
 from sph import parallel
 from sph.kernel import kernel_dr
 
-from ..jacobian import Jacobian
+from ..jacobian import Jacobian, JacobianSum
 from .base import DensityResult, Estimator, PairSet
 
 
@@ -106,14 +106,27 @@ def active_jacobian(nb, pr, f, h, mass, ndim, act) -> Jacobian:
     k = _scatter_entries(pr.i, pr.j, pr.dx, pr.r, h, f, mass, act, ndim, rows, cols, vec)
     if k == 0:
         return base
-    n = base.n
-    base_rows = base.rows()
-    all_rows = np.concatenate([base_rows, rows[:k]])
-    order = np.argsort(all_rows, kind="stable")
+    return JacobianSum(base, Jacobian(*_csr_by_rows(rows[:k], cols[:k], vec[:k], base.n)))
+
+
+@njit(nogil=True, cache=True)
+def _csr_by_rows(rows, cols, vec, n):
+    """Entries grouped by row (a stable counting sort): (ptr, col, vec) of a CSR matrix."""
     ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(all_rows, minlength=n), out=ptr[1:])
-    return Jacobian(ptr, np.concatenate([base.col, cols[:k]])[order],
-                    np.concatenate([base.vec, vec[:k]])[order])
+    for r in rows:
+        ptr[r + 1] += 1
+    for i in range(n):
+        ptr[i + 1] += ptr[i]
+    fill = ptr[:-1].copy()
+    col = np.empty(rows.size, dtype=np.int64)
+    out = np.empty_like(vec)
+    for k in range(rows.size):
+        q = fill[rows[k]]
+        fill[rows[k]] += 1
+        col[q] = cols[k]
+        for d in range(vec.shape[1]):
+            out[q, d] = vec[k, d]
+    return ptr, col, out
 
 
 def pair_vectors(pr, h, mass, ndim) -> np.ndarray:
