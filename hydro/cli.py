@@ -26,6 +26,9 @@ def snapshot_mesh(path, backend="qhull"):
     snap = open_snapshot(path)
     p = snap.particles()
     gas = p.gas
+    if gas.sum() < p.ndim + 1:
+        raise InputError(f"{path}: {int(gas.sum())} gas particles, too few to tessellate "
+                         f"(export-mesh needs at least {p.ndim + 1})")
     tess = Tessellation(p.pos[gas], box=snap.box, backend=backend)
     point = {"density_dtfe": tess.density(p.mass[gas]), "velocity": p.vel[gas],
              "mass": p.mass[gas]}

@@ -204,3 +204,14 @@ def test_the_process_exits_with_status_2_and_one_line(tmp_path):
     assert out.stderr.strip() == ("hydro: error: --set run.t_end = inf: must be finite: a "
                                   "time > 0; e.g. the default 1.0")
     assert not (tmp_path / "o").exists()
+
+
+def test_export_mesh_of_a_snapshot_without_gas(tmp_path, capsys):
+    import numpy as np
+    from hydro.particles import DARK, Particles
+    from hydro.snapshot import write_snapshot
+    from hydro.units import NONE
+    p = Particles(np.random.default_rng(0).random((50, 3)), 0.0, 1.0, 0.0, DARK)
+    path = write_snapshot(tmp_path / "s.hdf5", p, 0.0, None, NONE)
+    code, err = run_cli(capsys, "export-mesh", str(path), str(tmp_path / "o.vtu"))
+    assert_one_line(code, err, "0 gas particles, too few to tessellate")
