@@ -91,7 +91,10 @@ def test_collisionless_run_resumes_bit_for_bit(tmp_path, stepping):
     first = Runner(r, out=tmp_path / "r", quiet=True)
     first.run(max_steps=5)
     assert 0 < first.sim.t < 2.0
+    E_stop = first.sim.energy()
     again = Runner(r, out=tmp_path / "r", resume=True, quiet=True)
+    # the potential energy comes back with the snapshot (a particle field)
+    assert again.sim.energy() == E_stop
     again.run()
     for name in ("pos", "vel", "mass", "ids", "kind"):
         assert np.array_equal(getattr(straight.sim.particles, name),

@@ -54,7 +54,8 @@ class Gravity(Effect):
 
     def setup(self, sim):
         self.G = sim.units.G
-        self.phi = np.zeros(sim.particles.n)
+        # the potential is a particle field: it goes into snapshots and comes back on resume
+        sim.particles.add_field("Potential")
         self.a_last = None
         self._eps_kind = {}
         for kind, key in ((STAR, "softening_star"), (DARK, "softening_dark")):
@@ -93,7 +94,7 @@ class Gravity(Effect):
         out = np.zeros_like(p.pos)
         sel = slice(None) if targets is None else targets
         out[sel] = acc
-        self.phi[sel] = phi
+        p.fields["Potential"][sel] = phi
         if self.params["alpha"] is not None:
             # |a_old| of eq. 2.2: each particle's gravitational acceleration when it was last
             # active (none before the first step: Barnes-Hut then, as in Fi)
@@ -103,7 +104,8 @@ class Gravity(Effect):
         return out
 
     def energy(self, sim):
-        return 0.5 * float((sim.particles.mass * self.phi).sum())
+        p = sim.particles
+        return 0.5 * float((p.mass * p.fields["Potential"]).sum())
 
     def timestep(self, sim):
         p = sim.particles
