@@ -100,6 +100,25 @@ def check_inside_box(x: np.ndarray, box: np.ndarray) -> None:
                          "positions = np.mod(positions, box)")
 
 
+def as_indices(selection, n: int, name: str = "indices") -> np.ndarray:
+    """Particle indices (int64, in the given order) from an index array or an (n,) boolean
+    mask, e.g. the active set of a block time step. Raises ValueError naming ``name``."""
+    a = np.asarray(selection)
+    if a.dtype == np.bool_:
+        if a.shape != (n,):
+            raise ValueError(f"a boolean {name} mask must have shape ({n},); got {a.shape}")
+        return np.flatnonzero(a).astype(np.int64)
+    if a.ndim != 1 or (a.size and not np.issubdtype(a.dtype, np.integer)):
+        raise ValueError(f"{name} must be a 1-d array of particle indices or an ({n},) boolean "
+                         f"mask; got dtype {a.dtype}, shape {a.shape}")
+    a = a.astype(np.int64)
+    bad = (a < 0) | (a >= n)
+    if bad.any():
+        raise ValueError(f"{name} {indices_text(a[bad])} are not particle indices in [0, {n}); "
+                         "pass indices of the particles given")
+    return np.ascontiguousarray(a)
+
+
 def raise_duplicates(pairs) -> None:
     """Raise ValueError for duplicate positions, given (i, j) pairs of coincident particles."""
     pairs = np.asarray(pairs).reshape(-1, 2)

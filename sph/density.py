@@ -326,18 +326,8 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
 
 def _active_mask(active, n):
     """(N,) boolean mask from an index array or a boolean mask."""
-    a = np.asarray(active)
-    if a.dtype == np.bool_:
-        if a.shape != (n,):
-            raise ValueError(f"a boolean active mask must have shape ({n},); got {a.shape}")
-        return a.copy()
-    if a.ndim != 1 or (a.size and not np.issubdtype(a.dtype, np.integer)):
-        raise ValueError("active must be a 1-d array of particle indices or an (N,) boolean "
-                         f"mask; got dtype {a.dtype}, shape {a.shape}")
-    if a.size and (a.min() < 0 or a.max() >= n):
-        raise ValueError(f"active indices must lie in [0, {n}); got {a.min()}..{a.max()}")
     mask = np.zeros(n, dtype=bool)
-    mask[a.astype(np.int64)] = True
+    mask[validate.as_indices(active, n, "active")] = True
     return mask
 
 

@@ -203,6 +203,23 @@ def wrap(dx, box, hbox):
     return dx
 
 
+@njit(cache=True, inline="always")
+def _point_misses(xq, node, radius, node_support, use_support, center, half, box, hbox, ndim):
+    """True if no particle of ``node`` can lie within the search radius of the point xq
+    (or, with use_support, within the node's largest support), with a relative slack
+    _PRUNE so that round-off never drops a particle."""
+    rn = radius
+    if use_support and node_support[node] > rn:
+        rn = node_support[node]
+    rn *= 1.0 + _PRUNE
+    s = 0.0
+    for a in range(ndim):
+        d = abs(wrap(xq[a] - center[node, a], box[a], hbox[a])) - half[node, a]
+        if d > 0.0:
+            s += d * d
+    return s >= rn * rn
+
+
 @njit(cache=True)
 def collect(tree, xq, radius, support, node_support, use_support, stack, out_row, out_d2):
     """Rows j with |xq - x_j| < radius, or (use_support) < max(radius, support[j]).
@@ -224,16 +241,8 @@ def collect(tree, xq, radius, support, node_support, use_support, stack, out_row
     while sp > 0:
         sp -= 1
         node = stack[sp]
-        rn = radius
-        if use_support and node_support[node] > rn:
-            rn = node_support[node]
-        rn *= 1.0 + _PRUNE
-        s = 0.0
-        for a in range(ndim):
-            d = abs(wrap(xq[a] - center[node, a], box[a], hbox[a])) - half[node, a]
-            if d > 0.0:
-                s += d * d
-        if s >= rn * rn:
+        if _point_misses(xq, node, radius, node_support, use_support, center, half, box,
+                         hbox, ndim):
             continue
         c = child[node]
         if c >= 0:
@@ -396,16 +405,8 @@ def collect_near(tree, leaf, xq, radius, support, node_support, use_support, nee
     while sp > 0:
         sp -= 1
         node = stack[sp]
-        rn = radius
-        if use_support and node_support[node] > rn:
-            rn = node_support[node]
-        rn *= 1.0 + _PRUNE
-        s = 0.0
-        for a in range(ndim):
-            d = abs(wrap(xq[a] - center[node, a], box[a], hbox[a])) - half[node, a]
-            if d > 0.0:
-                s += d * d
-        if s >= rn * rn:
+        if _point_misses(xq, node, radius, node_support, use_support, center, half, box,
+                         hbox, ndim):
             continue
         c = child[node]
         if c >= 0:

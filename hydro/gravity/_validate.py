@@ -5,7 +5,7 @@ import numbers
 
 import numpy as np
 
-from dtfe.validate import indices_text
+from dtfe.validate import as_indices, indices_text
 
 
 def positions(pos) -> np.ndarray:
@@ -59,20 +59,7 @@ def targets(tgt, n: int) -> np.ndarray:
     """None (all), an index array or a boolean mask of length n -> int64 indices."""
     if tgt is None:
         return np.arange(n, dtype=np.int64)
-    t = np.asarray(tgt)
-    if t.dtype == bool:
-        if t.shape != (n,):
-            raise ValueError(f"a boolean targets mask must have shape ({n},); got {t.shape}")
-        return np.flatnonzero(t).astype(np.int64)
-    if t.ndim != 1 or not (np.issubdtype(t.dtype, np.integer) or t.size == 0):
-        raise ValueError("targets must be a 1-D array of particle indices or a boolean mask; "
-                         f"got shape {t.shape} and dtype {t.dtype}")
-    t = t.astype(np.int64)
-    bad = (t < 0) | (t >= n)
-    if bad.any():
-        raise ValueError(f"targets {indices_text(t[bad])} are not particle indices in "
-                         f"[0, {n}); pass indices of the particles in pos")
-    return np.ascontiguousarray(t)
+    return as_indices(tgt, n, "targets")
 
 
 def old_accelerations(a_old, n: int) -> np.ndarray:
