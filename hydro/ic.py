@@ -184,13 +184,13 @@ def plummer_sphere(n, mass=1.0, a=1.0, G=1.0, seed=0, r_max=None, kind=None):
     Wielen 1974), isotropic directions; shifted to the centre-of-mass frame. Units: those of
     mass, a and G.
     """
+    from .gravity import Plummer
     from .particles import DARK
     rng = np.random.default_rng(seed)
     r_max = 20.0 * a if r_max is None else r_max
-    top = r_max ** 3 / (r_max ** 2 + a ** 2) ** 1.5
-    X = top * rng.random(n)
-    r = a / np.sqrt(X ** (-2.0 / 3.0) - 1.0)
-    pos = r[:, None] * _directions(rng, n)
+    # positions from the potential's own sampler, drawing from the same generator
+    pos = Plummer(mass, a, G=G).sample(n, seed=rng, r_max=r_max)
+    r2 = (pos * pos).sum(axis=1)
     q = np.empty(n)
     todo = np.arange(n)
     while todo.size:                              # rejection: max of g is below 0.1
@@ -198,7 +198,7 @@ def plummer_sphere(n, mass=1.0, a=1.0, G=1.0, seed=0, r_max=None, kind=None):
         ok = 0.1 * x2 < x1 ** 2 * (1.0 - x1 ** 2) ** 3.5
         q[todo[ok]] = x1[ok]
         todo = todo[~ok]
-    v_esc = np.sqrt(2.0 * G * mass / np.sqrt(r ** 2 + a ** 2))
+    v_esc = np.sqrt(2.0 * G * mass / np.sqrt(r2 + a ** 2))
     vel = (q * v_esc)[:, None] * _directions(rng, n)
     pos -= pos.mean(axis=0)
     vel -= vel.mean(axis=0)

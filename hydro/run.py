@@ -362,8 +362,11 @@ class Runner:
         extra = " ".join(f"{k}={v:.3g}" for k, v in diag.items())
         if sim.blocks is not None:
             b = sim.blocks
-            extra += (f" active={np.size(sim.active if not isinstance(sim.active, slice) else b.level)}"
-                      f" levels={int(b.level.min())}-{int(b.level.max())} updates={b.updates}")
+            n_active = p_n = sim.particles.n
+            if not isinstance(sim.active, slice):
+                n_active = sim.active.size
+            extra += (f" active={n_active}/{p_n} levels={int(b.level.min())}-"
+                      f"{int(b.level.max())} updates={b.updates}")
         bar = "#" * int(20 * frac) + "." * (20 - int(20 * frac))
         return (f"[{bar}] {100 * frac:5.1f}% step {sim.step_count} t={_fmt_time(sim.t, sim.units)}"
                 f" dt={_fmt_time(dt, sim.units)} N={sim.particles.n} {extra} "

@@ -1,7 +1,7 @@
 """Self-gravity (hydro.gravity): spline softening, direct summation, bad input."""
 import numpy as np
 import pytest
-from scipy.integrate import quad
+from scipy import integrate
 
 from hydro import gravity
 from hydro.gravity import softening
@@ -18,7 +18,7 @@ def _spline_mass_and_potential(r, H):
     # kernel's break s = H/2 so adaptive quadrature of the polynomial pieces is exact to 1e-13
     def integral(f, a, b):
         pts = [a] + [p for p in (H / 2,) if a < p < b] + [b]
-        return sum(quad(f, lo, hi, epsabs=0, epsrel=1e-13)[0] for lo, hi in zip(pts, pts[1:]))
+        return sum(integrate.quad(f, lo, hi, epsabs=0, epsrel=1e-13)[0] for lo, hi in zip(pts, pts[1:]))
     rho = lambda s: float(W(s, H / 2))   # noqa: E731
     M = integral(lambda s: 4 * np.pi * s * s * rho(s), 0.0, r)
     outer = integral(lambda s: 4 * np.pi * s * rho(s), r, H) if r < H else 0.0

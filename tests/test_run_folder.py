@@ -9,7 +9,6 @@ import sys
 import time
 import tomllib
 
-import h5py
 import numpy as np
 import pytest
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..particles import DARK, GAS, STAR
+from ..particles import DARK, STAR
 from ..schema import InputError, Key, choice, positive, show
 from .base import Effect
 
@@ -118,12 +118,6 @@ class Gravity(Effect):
                 dt[ng:] = self.params["eta"] * np.sqrt(eps / a)
         return dt
 
-    def describe(self):
-        return {"name": self.name, **self.params}
-
-    def state(self):
-        return {}
-
 
 class Halo(Effect):
     """A static halo potential (hydro.gravity.potentials) centred on ``centre``."""
@@ -186,16 +180,23 @@ class Halo(Effect):
         return d, np.sqrt((d * d).sum(axis=1))
 
     def accelerations(self, sim):
-        d, _ = self._r(sim)
-        return self.potential.acceleration(d)
+        d, r = self._r(sim)
+        a = self.potential.acceleration(d)
+        # the step limit of this step needs |a| at the same positions: keep it
+        self._last = (sim.t, sim.particles, r, np.sqrt((a * a).sum(axis=1)))
+        return a
 
     def energy(self, sim):
         _, r = self._r(sim)
         return float((sim.particles.mass * self.potential.potential(r)).sum())
 
     def timestep(self, sim):
-        d, r = self._r(sim)
-        a = np.sqrt((self.potential.acceleration(d) ** 2).sum(axis=1))
+        last = getattr(self, "_last", None)
+        if last is not None and last[0] == sim.t and last[1] is sim.particles:
+            r, a = last[2], last[3]
+        else:                     # e.g. right after a restart: no accelerations yet
+            d, r = self._r(sim)
+            a = np.sqrt((self.potential.acceleration(d) ** 2).sum(axis=1))
         with np.errstate(divide="ignore", invalid="ignore"):
             dt = self.params["timestep_fraction"] * 2 * np.pi * np.sqrt(r / a)
         return np.where(np.isfinite(dt) & (dt > 0), dt, np.inf)

@@ -129,7 +129,8 @@ class Plummer(SphericalPotential):
 
     def sample(self, n: int, seed=0, r_max: float | None = None) -> np.ndarray:
         """n positions (n, 3) drawn from the density: r = a (X^(-2/3) - 1)^(-1/2) for X uniform
-        in [0, M(r_max)/M) (r_max None: untruncated), isotropic directions."""
+        in [0, M(r_max)/M) (r_max None: untruncated), isotropic directions. ``seed``: a seed
+        or a numpy Generator (then its draws continue from there)."""
         rng = np.random.default_rng(seed)
         top = 1.0 if r_max is None else float(self.enclosed_mass(r_max) / self.M)
         X = top * rng.random(n)                  # [0, top): r finite
