@@ -23,6 +23,25 @@ Units: those of dt_max (the simulation's time unit).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _raise_to_neighbours(I, J, level, gap, max_passes):
+    """level_i = max(level_i, level_j - gap) over the pairs (i, j), both ways, until nothing
+    changes (a level only rises, so this ends; at most max_passes sweeps). In place."""
+    for _ in range(max_passes):
+        changed = False
+        for p in range(I.size):
+            i, j = I[p], J[p]
+            if level[j] - gap > level[i]:
+                level[i] = level[j] - gap
+                changed = True
+            if level[i] - gap > level[j]:
+                level[j] = level[i] - gap
+                changed = True
+        if not changed:
+            break
 
 
 class BlockTimeline:
@@ -137,14 +156,10 @@ class BlockTimeline:
         starting = np.zeros(level.size, dtype=bool)
         starting[idx] = True
         running_old = level.copy()
-        for _ in range(self.max_level + 1):
-            need = np.zeros(level.size, dtype=np.int64)
-            np.maximum.at(need, I, level[J] - self.gap)
-            np.maximum.at(need, J, level[I] - self.gap)
-            raise_ = need > level
-            if not raise_.any():
-                break
-            level = np.where(raise_, need, level)
+        level = level.copy()
+        _raise_to_neighbours(np.ascontiguousarray(I, dtype=np.int64),
+                             np.ascontiguousarray(J, dtype=np.int64), level, self.gap,
+                             self.max_level + 1)
         woken = np.flatnonzero(~starting & (level > running_old))
         return level, woken
 
