@@ -143,6 +143,8 @@ class Simulation:
             particles.entropy[:ng] = entropy_from_energy(u, self.dens.rho, self.gamma)
         for e in self._hooks["setup"]:
             e.setup(self)
+        if self.dens is not None and self.forces is None:
+            self._forces()            # the density of u_initial serves the first step too
 
     # ------------------------------------------------------------------ physics
     @property
