@@ -144,10 +144,29 @@ class BlockTimeline:
         self.ti_end[idx] = self.ti + self.step_ticks(level[idx])
         self.dt_open[idx] = 0.0
         if woken.size:
-            # the running step of a woken particle ends at the next boundary of its new level
-            s = self.step_ticks(level[woken])
-            self.ti_end[woken] = np.minimum(self.ti_end[woken], (self.ti // s + 1) * s)
+            self._cut(woken)
         return woken
+
+    def _cut(self, idx):
+        """The running steps of ``idx`` end at the next boundary of their (new) levels."""
+        s = self.step_ticks(self.level[idx])
+        self.ti_end[idx] = np.minimum(self.ti_end[idx], (self.ti // s + 1) * s)
+
+    def wake(self, idx, dt_wanted) -> np.ndarray:
+        """Particles ``idx`` must not step longer than ``dt_wanted`` from now on (an effect
+        changed them: a supernova heated or kicked them). Each whose level is too shallow
+        moves to the level of dt_wanted and its running step (or the one just begun) ends at
+        the next boundary of that level, as the limiter wakes particles. Returns the
+        indices that moved."""
+        idx = np.asarray(idx, dtype=np.int64)
+        L = np.minimum(self.wanted_levels(np.broadcast_to(dt_wanted, idx.shape)),
+                       self.max_level)
+        deeper = L > self.level[idx]
+        moved = idx[deeper]
+        if moved.size:
+            self.level[moved] = L[deeper]
+            self._cut(moved)
+        return moved
 
     def _limit(self, idx, level, I, J):
         """Saitoh-Makino: level_i >= level_j - gap for every neighbour pair. The particles

@@ -272,7 +272,7 @@ class Runner:
                  "SnapshotIndex": self.snap_index, "NextSnapshot": self.next_snap,
                  "Effects": effects_state, "Simulation": sim.describe(),
                  "Timing": sim.timing}
-        fields = {"Acceleration": sim.acc}
+        fields = {"Acceleration": sim.acc, "TimestepCap": sim._dt_cap}
         if sim.blocks is not None:
             state["Blocks"] = sim.blocks.state()
             gas_fields["DensityRate"] = sim._rho_rate
@@ -283,8 +283,12 @@ class Runner:
                 if rows is not None:
                     eventlog.append(self.out / f"{e.name}_events.csv", rows)
         path = self.out / f"snapshot_{self.snap_index:04d}.hdf5"
+        groups = {}
+        for e in sim.effects:
+            if hasattr(e, "snapshot_groups"):
+                groups.update(e.snapshot_groups(sim))
         write_snapshot(path, p, sim.t, sim.box, sim.units, gas_fields, self.params, state,
-                       fields=fields)
+                       fields=fields, groups=groups)
         self.snap_index += 1
         self.last_snapshot_time = sim.t
         return path
@@ -296,9 +300,13 @@ class Runner:
             raise InputError(f"{path} cannot be read ({e}); delete it to resume from the "
                              "snapshot before it") from None
         sim = self.sim
-        extra = ["Acceleration"] + (["TimeBin", "TimeBinEnd"] if sim.blocks is not None else [])
+        extra = ["Acceleration", "TimestepCap"] + (["TimeBin", "TimeBinEnd"]
+                                                   if sim.blocks is not None else [])
         p = snap.particles(field_names=list(sim.particles.fields) + extra)
         acc = p.fields.pop("Acceleration")
+        # older snapshots have no caps (none were pending then)
+        cap = p.fields.pop("TimestepCap", None)
+        sim._dt_cap = np.full(p.n, np.inf) if cap is None else np.array(cap)
         if sim.blocks is not None:
             sim.blocks.restore(snap.state["Blocks"], p.fields.pop("TimeBin"),
                                p.fields.pop("TimeBinEnd"))

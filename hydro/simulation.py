@@ -128,6 +128,8 @@ class Simulation:
         # block steps: d ln rho / dt and time of each gas particle's last density
         self._rho_rate = np.zeros(particles.n_gas)
         self._t_rho = np.zeros(particles.n_gas)
+        # steps capped by effects until the particles' next forces (limit_steps)
+        self._dt_cap = np.full(particles.n, np.inf)
         self.active, self.active_dt, self.active_gas = slice(None), 0.0, slice(None)
         self.t = 0.0
         self.step_count = 0
@@ -195,6 +197,7 @@ class Simulation:
         p = self.particles
         t0 = time.perf_counter()
         v = p.vel if vel_pred is None else vel_pred
+        self.vel_forces = v           # the velocities of this force evaluation (for effects)
         ng = self.n_gas
         A = p.entropy[:ng] if entropy_pred is None else entropy_pred
         self.forces = hydro_forces(self.dens, v[:ng], p.mass[:ng], A, self.gamma,
@@ -235,7 +238,20 @@ class Simulation:
                                                      self.acc_factor * np.sqrt(h / amag)))
         for e in self._hooks["timestep"]:
             dt = np.minimum(dt, e.timestep(self))
-        return dt
+        return np.minimum(dt, self._dt_cap)
+
+    def limit_steps(self, idx, dt):
+        """Particles ``idx`` must not step longer than ``dt`` (scalar or per particle) from
+        now until their next forces: an effect changed their state outside the forces (a
+        supernova heated or kicked them), so the signal velocity and acceleration of their
+        last forces no longer bound their step. Global steps: the next step is at most
+        min dt. Block steps: the particles are also woken (BlockTimeline.wake), mid-step
+        ones as the limiter wakes them. Call from ``events`` or ``setup``."""
+        idx = np.asarray(idx, dtype=np.int64)
+        dt = np.broadcast_to(np.asarray(dt, dtype=np.float64), idx.shape)
+        np.minimum.at(self._dt_cap, idx, dt)
+        if self.blocks is not None and not self._needs_levels and idx.size:
+            self.blocks.wake(idx, dt)
 
     def timestep(self) -> float:
         """The global step allowed by Courant, acceleration and effect limits."""
@@ -304,12 +320,19 @@ class Simulation:
             ln_rho_pred += 0.5 * dt * self.dens.jacobian.dot(p.vel[:ng]) / self.dens.rho
             p.entropy[:ng] *= np.exp((self.gamma - 1.0) * (ln_rho_pred - np.log(self.dens.rho)))
         t0 = time.perf_counter()
+        if blocks is not None and self.active_gas.size:
+            # a woken gas particle gives back the entropy of the opening kick it did not use
+            # before the sources act (cooling must not see heat the particle never had:
+            # taken back after a strong cooling step it could drive A negative)
+            g, gs = self.active_gas, slice(0, self.active_gas.size)
+            p.entropy[g] += 0.5 * (dt_step[gs] - dt_open[gs]) * self.forces.dAdt[g]
         for e in self._hooks["sources"]:
             e.sources(self, self.active_dt if blocks is None else dt_step[:self.active_gas.size])
         self.timing["effects"] += time.perf_counter() - t0
         if blocks is None:
             self._forces(vel_pred=p.vel + 0.5 * dt * a_old,
                          entropy_pred=p.entropy[:ng] + 0.5 * dt * self.forces.dAdt)
+            self._dt_cap[:] = np.inf
             t0 = time.perf_counter()
             p.vel += 0.5 * dt * self.acc
             p.entropy[:ng] += 0.5 * dt * self.forces.dAdt
@@ -317,8 +340,11 @@ class Simulation:
             # velocities at this time: v_i = v_stored + a_i (elapsed_i - dt_open_i / 2)
             lag = blocks.elapsed() - 0.5 * blocks.dt_open
             forces_old = self.forces
+            lag_A = lag[:ng].copy()
+            lag_A[self.active_gas] = 0.5 * dt_step[:self.active_gas.size]   # A given back above
             self._forces(vel_pred=p.vel + lag[:, None] * a_old,
-                         entropy_pred=p.entropy[:ng] + lag[:ng] * forces_old.dAdt)
+                         entropy_pred=p.entropy[:ng] + lag_A * forces_old.dAdt)
+            self._dt_cap[idx] = np.inf
             t0 = time.perf_counter()
             # only the active set takes the new forces; the others keep theirs
             acc = a_old.copy()
@@ -343,8 +369,7 @@ class Simulation:
             p.vel[idx] += (0.5 * dt_step)[:, None] * acc[idx] + \
                 (0.5 * (dt_step - dt_open))[:, None] * a_old[idx]
             gs = slice(0, g.size)
-            p.entropy[g] += 0.5 * dt_step[gs] * dAdt[g] + \
-                0.5 * (dt_step[gs] - dt_open[gs]) * forces_old.dAdt[g]
+            p.entropy[g] += 0.5 * dt_step[gs] * dAdt[g]
             self._new_levels(idx)
         self.step_count += 1
         self.timing["integrate"] += time.perf_counter() - t0
@@ -426,6 +451,7 @@ class Simulation:
         # that half of the hydrodynamic force has already been given to the parent's
         # neighbours (momentum is then conserved to round-off); its next forces are its own
         self.acc = self.acc[src]
+        self._dt_cap = self._dt_cap[src]
         f = self.forces
         self.forces = Forces(acc=f.acc[gas_src], dAdt=f.dAdt[gas_src], vsig=f.vsig[gas_src],
                              pressure=f.pressure[gas_src], sound=f.sound[gas_src])
@@ -468,6 +494,16 @@ class Simulation:
         for e in self._hooks["reindex"]:
             e.reindex(self, src)
         return new, removed
+
+    def velocities_now(self) -> np.ndarray:
+        """Velocities at the current time: the stored ones for global steps (all kicks
+        closed after a step); with block steps a particle in mid-step has had only the
+        opening half kick, and v = v_stored + a (elapsed - dt_open / 2) (as in ``step``)."""
+        p = self.particles
+        if self.blocks is None or self.acc is None or self._needs_levels:
+            return p.vel.copy()
+        lag = self.blocks.elapsed() - 0.5 * self.blocks.dt_open
+        return p.vel + lag[:, None] * self.acc
 
     @property
     def synchronised(self) -> bool:
