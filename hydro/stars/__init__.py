@@ -8,7 +8,9 @@ A library that knows nothing of the time loop (like hydro.ism and hydro.gravity)
 - ``fuv``   ``fuv_field``: G0 [Habing] at gas particles from star particles, by direct
             summation or a Barnes-Hut walk of hydro.gravity's oct-tree
 - ``formation``  the Jeans criterion, tau_sf and the delay / stochastic schemes (eqs. 2.20-2.24)
-- ``feedback``   the supernova energy a star has released by a given age (eq. 3.16)
+- ``feedback``   the supernova energy a star has released by a given age (eq. 3.16), and how
+                 it reaches the gas: SP entropy (eq. 3.6), KF kicks (eq. 3.9), the pressure
+                 particle's force and energy (eqs. 3.10, 3.17), momentum corrections
 
 Typical use (kpc, Myr, Msun, erg/s)::
 
