@@ -269,6 +269,29 @@ def plummer_sphere(n, mass=1.0, a=1.0, G=1.0, seed=0, r_max=None, kind=None):
     return Particles(pos, vel, mass / n, 0.0, DARK if kind is None else kind), None
 
 
+def star_cluster(n, centre, radius=0.0, seed=0) -> np.ndarray:
+    """(n, 3) positions uniform in a sphere of ``radius`` about ``centre`` (all at the centre
+    for radius 0)."""
+    rng = np.random.default_rng([seed, 4])
+    r = radius * rng.random(n) ** (1.0 / 3.0)
+    return np.asarray(centre, dtype=np.float64) + r[:, None] * _directions(rng, n)
+
+
+def add_stars(gas: Particles, pos, mass, birth_time) -> Particles:
+    """``gas`` with star particles at ``pos`` appended (ids after the gas', at rest, field
+    BirthTime: NaN for the gas, ``birth_time`` for the stars)."""
+    from .particles import STAR
+    n, k = gas.n, len(pos)
+    fields = {name: np.concatenate([v, np.zeros((k,) + v.shape[1:], v.dtype)])
+              for name, v in gas.fields.items()}
+    fields["BirthTime"] = np.concatenate([np.full(n, np.nan), np.full(k, float(birth_time))])
+    return Particles(np.vstack([gas.pos, pos]), np.vstack([gas.vel, np.zeros((k, gas.ndim))]),
+                     np.concatenate([gas.mass, np.broadcast_to(mass, (k,))]),
+                     np.concatenate([gas.entropy, np.ones(k)]),
+                     np.concatenate([gas.kind, np.full(k, STAR, dtype=np.int8)]),
+                     np.concatenate([gas.ids, gas.ids.max() + 1 + np.arange(k)]), fields)
+
+
 def _directions(rng, n):
     mu = rng.uniform(-1.0, 1.0, n)
     ph = rng.uniform(0.0, 2.0 * np.pi, n)

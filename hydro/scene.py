@@ -71,7 +71,8 @@ SECTIONS = {
             "snapshot_every": positive("quantity:time", None, "snapshot interval [time]",
                                        optional=True),
             "seed": non_negative("int", 0, "seed of the run's random generator"),
-            "output": Key("str", "runs/{name}-{estimator}", "output folder"),
+            "output": Key("str", "runs/{name}-{estimator}", "output folder ({name}, "
+                          "{estimator}, {feedback}: the feedback method, are filled in)"),
             "log_every": Key("int", 10, "steps between progress lines", lo=1),
             "max_steps": Key("int", None, "stop (with a snapshot) after this many steps",
                              lo=1, optional=True),
@@ -97,7 +98,15 @@ IC_KEYS = {
                                       optional=True),
               "pressure": positive("quantity:pressure", None, "pressure (instead of a "
                                    "temperature)", optional=True),
-              "glass_estimator": choice(("sph", "dtfe"), "sph", "density the glass is relaxed with")},
+              "glass_estimator": choice(("sph", "dtfe"), "sph", "density the glass is relaxed with"),
+              "stars": Key("int", 0, "star particles at the box centre (e.g. one supernova "
+                           "source for the feedback tests)", lo=0),
+              "star_mass": positive("quantity:mass", None, "mass of each star (default the gas "
+                                    "particle mass) [mass]", optional=True),
+              "star_radius": Key("quantity:length", 0.0, "stars uniform in a sphere of this "
+                                 "radius about the centre (0: all at the centre) [length]",
+                                 lo=0.0),
+              "star_age": Key("quantity:time", 0.0, "age of the stars at t = 0 [time]", lo=0.0)},
     "sod": {"length": positive("quantity:length", 2.0, "tube length [length]"),
             "width": positive("quantity:length", 0.125, "tube width [length]"),
             "rho_left": positive("float", 1.0, "left density"),
@@ -276,8 +285,14 @@ def resolve(raw: dict, source="<scene>", overridden=frozenset()) -> dict:
             v = params.get(k, key.default)
             key.check(v, system, _where(source, overridden, "effects", name, k))
             out["effects"][name][k] = v
-    out["run"]["output"] = out["run"]["output"].format(name=out["scene"]["name"],
-                                                      estimator=out["hydro"]["estimator"])
+    fb = out["effects"].get("feedback", {}).get("method", "none")
+    try:
+        out["run"]["output"] = out["run"]["output"].format(
+            name=out["scene"]["name"], estimator=out["hydro"]["estimator"], feedback=fb)
+    except (KeyError, IndexError, ValueError) as e:
+        raise InputError(f"{_where(source, overridden, 'run', 'output')} = "
+                         f"{show(out['run']['output'])}: unknown placeholder {e}; use {{name}}, "
+                         "{estimator} or {feedback}") from None
     _check_together(out, source, overridden)
     return out
 
@@ -482,6 +497,10 @@ def build(resolved: dict):
         else:
             A = entropy_from_pressure(icq["pressure"], rho, gamma)
         particles = Particles(x, 0.0, mass, A)
+        if icq["stars"]:
+            particles = IC.add_stars(particles, IC.star_cluster(
+                icq["stars"], 0.5 * box, icq["star_radius"], icq["seed"]),
+                icq["star_mass"] or mass, -icq["star_age"])
     elif kind == "sod":
         ncubes = int(round(icq["length"] / icq["width"]))
         n_left = int(round(icq["n"] / (ncubes / 2 * (1 + icq["rho_right"] / icq["rho_left"]))))

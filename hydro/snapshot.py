@@ -15,6 +15,10 @@ Layout (format version FORMAT_VERSION):
                 SmoothingLength, Entropies, and every registered per-particle field
     /PartType1  dark matter (a live halo), /PartType4 stars, /PartType5 pressure particles:
                 the same base fields and the per-particle fields (e.g. Acceleration)
+
+Effects may add groups derived from the particles (``groups``: the feedback effect's live
+pressure particles as PartType5, whose state the stars carry); such a group has the attr
+DerivedFrom, is counted in NumPart for yt, and is not read back as particles.
     /State      attrs Step, RNG (JSON of numpy's bit-generator state), and run bookkeeping
 
 Writes go to "<name>.tmp" and are renamed over the target only when complete, so a run
@@ -51,13 +55,15 @@ def _json_default(o):
 
 def write_snapshot(path, particles: Particles, time: float, box, units: UnitSystem,
                    gas_fields: dict | None = None, params: dict | None = None,
-                   state: dict | None = None, fields: dict | None = None):
+                   state: dict | None = None, fields: dict | None = None,
+                   groups: dict | None = None):
     """Write one snapshot atomically (see module docstring). Returns the path.
 
     ``gas_fields`` (one value per gas particle, in the particles' order, e.g. Density,
     SmoothingLength, InternalEnergy) are written to PartType0 next to the particles'
     registered fields; ``fields`` (one value per particle, e.g. Acceleration) to every
-    particle type's group.
+    particle type's group; ``groups`` ({"PartTypeK": {dataset: array}}) are derived groups
+    written as given (module docstring).
     """
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
@@ -65,6 +71,11 @@ def write_snapshot(path, particles: Particles, time: float, box, units: UnitSyst
     counts = np.zeros(6, dtype=np.int64)
     for kind, ptype in _PART_TYPE.items():
         counts[ptype] = int((particles.kind == kind).sum())
+    for name, data in (groups or {}).items():
+        k = int(name.removeprefix("PartType"))
+        if counts[k]:
+            raise ValueError(f"derived group {name} clashes with particles of that type")
+        counts[k] = len(data["Coordinates"])
     with h5py.File(tmp, "w") as f:
         h = f.create_group("Header")
         h.attrs["BoxSize"] = (np.zeros(D) if box is None else
@@ -116,6 +127,11 @@ def write_snapshot(path, particles: Particles, time: float, box, units: UnitSyst
                         raise ValueError(f"gas field {name!r} has {len(arr)} entries for "
                                          f"{int(sel.sum())} gas particles")
                     g[name] = arr
+        for name, data in (groups or {}).items():
+            g = f.create_group(name)
+            g.attrs["DerivedFrom"] = "effects"
+            for key, arr in data.items():
+                g[key] = np.asarray(arr)
         f.flush()
     os.replace(tmp, path)
     return path
@@ -152,6 +168,8 @@ class Snapshot:
                 if name not in f:
                     continue
                 g = f[name]
+                if "DerivedFrom" in g.attrs:
+                    continue                       # e.g. pressure particles: not particles
                 n = len(g["Coordinates"])
                 base = {"Coordinates", "Velocities", "Masses", "ParticleIDs", "Entropies"}
                 extra = {}

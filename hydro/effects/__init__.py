@@ -2,18 +2,20 @@
 
 Every category has a "none" choice: an effect whose model is "none" (or an effect the scene
 does not list) is never called. gravity (self-gravity, hydro.gravity) and halo (a static
-potential), star_formation and uv_field (the stars' FUV at the gas); later issues
-add feedback and H2.
+potential), star_formation and uv_field (the stars' FUV at the gas), feedback (supernova energy by
+the SP, KF or PP method); a later issue adds H2.
 """
 from __future__ import annotations
 
 from .base import Effect
 from .cooling import Cooling
+from .feedback import Feedback
 from .gravity import Gravity, Halo
 from .star_formation import StarFormation
 from .uv_field import UVField
 
-REGISTRY: dict[str, type[Effect]] = {"cooling": Cooling, "gravity": Gravity, "halo": Halo,
+REGISTRY: dict[str, type[Effect]] = {"cooling": Cooling, "feedback": Feedback,
+                                     "gravity": Gravity, "halo": Halo,
                                      "star_formation": StarFormation, "uv_field": UVField}
 
 
@@ -24,4 +26,4 @@ def make_effect(name: str, params: dict) -> Effect:
     return REGISTRY[name](**params)
 
 
-__all__ = ["Effect", "Cooling", "Gravity", "Halo", "StarFormation", "UVField", "REGISTRY", "make_effect"]
+__all__ = ["Effect", "Cooling", "Feedback", "Gravity", "Halo", "StarFormation", "UVField", "REGISTRY", "make_effect"]

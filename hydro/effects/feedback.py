@@ -1,0 +1,372 @@
+"""Supernova feedback (seed ch. 2.5.3, 3.3-3.4; galaxy-model.md 4) as an effect: the energy
+of hydro.stars.feedback given to the gas by one of three methods.
+
+Budget. A star of mass m_* and age a (BirthTime; stars without one give nothing) has
+released E(a) = eps_sn n_sn E_sn m_* clip((a - t_lag)/(dt_sn - t_lag), 0, 1) (eq. 3.16,
+``schedule = "continuous"``, physical units), or, with ``schedule = "instant"``, all of
+``energy`` (default eps_sn n_sn E_sn m_*) at a >= 0: at birth, or at t = 0 for the stars
+of the initial condition (the Sedov test of ch. 3.4). The field FeedbackEnergy holds what
+a star has given so far; at the end of each of its steps it gives E(a) - FeedbackEnergy, so
+the total is exact whatever the steps (``star_dt`` caps a young star's step to spread it).
+
+Methods (hydro.stars.feedback for the formulae):
+
+- "sp": the energy to the nearest gas particle as entropy (eq. 3.6).
+- "kf": kicks to the star's SPH neighbours in random directions (eq. 3.9 with its missing
+  1/rho), their momentum removed kernel-weighted and scaled so that the kinetic energy rises
+  by exactly the energy (directions keyed by seed, star, gas particle and step: hydro.random).
+- "pp": a pressure particle pinned to each star from its birth for ``pp_lifetime`` (default
+  dt_sn): its entropy A_PP (field PPEntropy) rises by (gamma - 1) E / rho_PP^(gamma-1) with
+  each energy (eq. 3.17) and is otherwise constant; its density and smoothing length come
+  from the gas at the star (sph.points, the neighbour-number constraint) at every force
+  evaluation, and it pushes the gas with a_i = -f_PP (gamma - 1) (E_PP / rho_PP) grad_i W
+  (no viscosity). ``momentum_correction`` gives back the momentum the gas gains: "kernel"
+  (over the neighbours, W-weighted: Fi's default), "antipodal" (to the neighbour opposite
+  the gained momentum: the seed's ch. 5) or "none" (ch. 4). The correction is an
+  acceleration evaluated with the PP's force, so with global steps every kick conserves
+  momentum to round-off; with block steps it acts on the active neighbours with their steps'
+  weights. Live pressure particles are written to snapshots as PartType5 (derived from the
+  stars, which carry their state: restart is bit for bit).
+
+Time steps. Gas the feedback heats or kicks is woken (Simulation.limit_steps) to the
+Courant step of its new signal velocity (SP: 2 c_new for the heated particle, c_j + c_new
+for the star's other neighbours; KF: v_sig + 3 (|dv_i| + max |dv|)); the neighbours of a
+pressure particle keep steps below C_cfl h_i / (c_i + c_PP) (``timestep``).
+
+Energy monitor. ``energy_change`` counts what the feedback gave: SP and KF exactly the
+energies, PP each raise of E_PP, minus E_PP at a pressure particle's end, plus the work of
+the forces that are not from the Lagrangian: a PP that moves with its star,
+sum_i m_i a_PP,i . v_* dt_i, and the correction, sum_i m_i a_corr,i . v_i dt_i (zero for a star
+at rest without correction, as in the Sedov test). ``energy`` is the E_PP the live pressure
+particles hold. So total - injected is conserved in a run without cooling.
+
+Units: the simulation's; the budget is converted from erg, Msun and Myr.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sph.points import PointTree, estimate_at
+
+from .. import random as hrandom
+from ..particles import STAR
+from ..schema import InputError, Key, choice, positive, show
+from ..stars import feedback as FB
+from ..thermo import sound_speed, specific_energy
+from ..units import MSUN, MYR
+from .base import Effect
+
+
+class Feedback(Effect):
+    name = "feedback"
+    schema = {
+        "method": choice(("sp", "kf", "pp"), "pp", "thermal to the nearest particle (SP, "
+                         "eq. 3.6), random kicks (KF, eq. 3.9) or a pressure particle (PP, "
+                         "eq. 3.10)"),
+        "schedule": choice(("continuous", "instant"), "continuous",
+                           "continuous: at a constant rate over dt_sn after t_lag (eq. 3.16, "
+                           "physical units); instant: all at once at birth (t = 0 for the "
+                           "initial stars: the Sedov test)"),
+        "energy": positive("quantity:energy", None, "instant: energy per star (default "
+                           "eps_sn n_sn E_sn m_*) [energy]", optional=True),
+        "eps_sn": Key("float", FB.EPS_SN, "fraction of the supernova energy that reaches "
+                      "the gas (seed: 0.1; ch. 4's weak run 0.05)", lo=0.0, hi=1.0),
+        "n_sn": positive("float", FB.N_SN, "supernovae per Msun formed (seed: 0.009)"),
+        "dt_sn": positive("quantity:time", None, "duration of the energy release (default "
+                          "30 Myr, the life of an 8 Msun star) [time]", optional=True),
+        "t_lag": Key("quantity:time", 0.0, "no energy before this age (ch. 5: 3 Myr) [time]",
+                     lo=0.0),
+        "pp_lifetime": positive("quantity:time", None, "pp: age at which the pressure "
+                                "particle ends (default dt_sn; with units 'none' and no "
+                                "dt_sn: never) [time]", optional=True),
+        "momentum_correction": choice(("none", "kernel", "antipodal"), "none",
+                                      "pp: give the gas's momentum back (kernel: Fi's "
+                                      "default; antipodal: the seed's ch. 5; none: ch. 4)"),
+        "n_neighbours": positive("float", None, "neighbours of a star's SPH estimate "
+                                 "(default the SPH estimator's, else 50)", optional=True),
+        "star_dt": positive("quantity:time", None, "longest step of a star while it gives "
+                            "energy [time]", optional=True),
+    }
+
+    @classmethod
+    def check_scene(cls, params, resolved, where):
+        if params["schedule"] == "continuous" and resolved["units"]["system"] == "none":
+            raise InputError(f"{where('schedule')} = 'continuous' needs physical units (the "
+                             "budget is in erg per Msun over Myr): set [units] system = "
+                             "'code', or use schedule = 'instant' with an energy")
+        if params["t_lag"] and params["schedule"] == "instant":
+            raise InputError(f"{where('t_lag')} = {show(params['t_lag'])} has no meaning with "
+                             "schedule = 'instant'; remove it")
+
+    # ------------------------------------------------------------------ set-up
+    def setup(self, sim):
+        p = sim.particles
+        self.gamma = sim.gamma
+        phys = sim.units.name != "none"
+        to_code_t = (MYR / sim.units.time) if phys else None
+        dt_sn = self.params["dt_sn"]
+        if dt_sn is None and phys:
+            dt_sn = FB.DT_SN * to_code_t
+        if self.params["schedule"] == "continuous":
+            if not phys:
+                raise ValueError("feedback schedule 'continuous' needs physical units")
+            if not self.params["t_lag"] < dt_sn:
+                raise ValueError(f"feedback t_lag must be below dt_sn; got {self.params['t_lag']}")
+        self.dt_sn = dt_sn
+        life = self.params["pp_lifetime"]
+        self.lifetime = life if life is not None else (dt_sn if dt_sn is not None else np.inf)
+        nnb = self.params["n_neighbours"]
+        self.n_nb = float(nnb if nnb is not None else getattr(sim.estimator, "n_neighbours", 50))
+        p.add_field("BirthTime", np.nan)
+        p.add_field("FeedbackEnergy", 0.0)
+        if self.params["method"] == "pp":
+            p.add_field("PPEntropy", 0.0)
+        self.injected = getattr(self, "injected", 0.0)
+        self._cache = None
+        if sim.dens is None:
+            sim._density()          # the first energy may go in now, at the initial densities
+        self._give(sim, np.flatnonzero(p.kind == STAR))
+
+    def state(self):
+        return {"injected": self.injected}
+
+    def restore(self, state):
+        self.injected = float(state["injected"])
+        self._cache = None
+
+    def reindex(self, sim, src):
+        self._cache = None
+
+    # ------------------------------------------------------------------ the budget
+    def due(self, sim, s) -> np.ndarray:
+        """Energy the stars ``s`` should have given by now [code units] (module docstring)."""
+        p = sim.particles
+        age = sim.t - p.fields["BirthTime"][s]
+        known = np.isfinite(age)
+        age = np.where(known, age, -1.0)
+        if self.params["schedule"] == "instant":
+            e = self.params["energy"]
+            if e is None:
+                if sim.units.name == "none":
+                    raise ValueError("feedback schedule 'instant' with units 'none' needs an "
+                                     "energy per star")
+                e = self.params["eps_sn"] * self.params["n_sn"] * FB.E_SN / MSUN * \
+                    sim.units.mass / sim.units.energy
+                e = e * p.mass[s]
+            return np.where(age >= 0.0, e, 0.0)
+        u = sim.units
+        erg = FB.released(p.mass[s] * u.mass / MSUN, age * u.time / MYR,
+                          eps_sn=self.params["eps_sn"], dt_sn=self.dt_sn * u.time / MYR,
+                          t_lag=self.params["t_lag"] * u.time / MYR, n_sn=self.params["n_sn"])
+        return np.where(known, erg / u.energy, 0.0)
+
+    # ------------------------------------------------------------------ the gas around stars
+    def _tree(self, sim):
+        key = (sim.t, id(sim.particles.pos))          # positions change only with t
+        if self._cache is None or self._cache[0] != key:
+            ng = sim.n_gas
+            self._cache = (key, PointTree(sim.particles.pos[:ng], sim.box), {})
+        return self._cache[1]
+
+    def _estimate(self, sim, s):
+        """sph.points estimate at the stars ``s`` from the gas now (cached per time)."""
+        tree = self._tree(sim)
+        memo = self._cache[2]
+        k = s.tobytes()
+        if k not in memo:
+            ng = sim.n_gas
+            memo[k] = estimate_at(sim.particles.pos[s], tree, sim.particles.mass[:ng], self.n_nb)
+        return memo[k]
+
+    def _live(self, sim) -> np.ndarray:
+        """Stars with a live pressure particle."""
+        p = sim.particles
+        return np.flatnonzero((p.kind == STAR) & (p.fields["PPEntropy"] > 0.0))
+
+    def _sound(self, sim, g):
+        return sound_speed(sim.particles.entropy[g], sim.dens.rho[g], self.gamma)
+
+    # ------------------------------------------------------------------ hooks
+    def events(self, sim):
+        p = sim.particles
+        act = sim.active
+        stars = (np.flatnonzero(p.kind == STAR) if isinstance(act, slice) else
+                 act[p.kind[act] == STAR])
+        self._give(sim, stars)
+
+    def _give(self, sim, s):
+        """Give the stars ``s`` their due energy; end pressure particles that are too old."""
+        if s.size == 0 or sim.n_gas == 0:
+            return
+        p = sim.particles
+        pp = self.params["method"] == "pp"
+        if pp:
+            age = sim.t - p.fields["BirthTime"][s]
+            old = s[(age >= self.lifetime) & (p.fields["PPEntropy"][s] > 0.0)]
+            if old.size:
+                est = self._estimate(sim, old)
+                self.injected -= float(FB.pp_energy(p.fields["PPEntropy"][old], est.rho,
+                                                    self.gamma).sum())
+                p.fields["PPEntropy"][old] = 0.0
+        dE = self.due(sim, s) - p.fields["FeedbackEnergy"][s]
+        give = dE > 0.0
+        if pp:
+            alive = sim.t - p.fields["BirthTime"][s] < self.lifetime
+            p.fields["FeedbackEnergy"][s[give & ~alive]] += dE[give & ~alive]   # lost: no PP
+            give &= alive
+        s, dE = s[give], dE[give]
+        if s.size == 0:
+            return
+        p.fields["FeedbackEnergy"][s] += dE
+        self.injected += float(dE.sum())
+        getattr(self, "_" + self.params["method"])(sim, s, dE)
+
+    def _courant(self, sim, g, vsig):
+        return sim.courant * sim.dens.h[g] / vsig
+
+    def _sp(self, sim, s, dE):
+        p = sim.particles
+        ng = sim.n_gas
+        est = self._estimate(sim, s)
+        first = est.index[est.offsets[:-1]]              # nearest gas particle of each star
+        dA = np.zeros(ng)
+        np.add.at(dA, first, dE / p.mass[first])
+        hot = np.flatnonzero(dA)
+        p.entropy[hot] += FB.thermal_entropy(dA[hot], 1.0, sim.dens.rho[hot], self.gamma)
+        c_new = self._sound(sim, hot)
+        sim.limit_steps(hot, self._courant(sim, hot, 2.0 * c_new))
+        # the stars' other neighbours see the hot particle's sound speed
+        c_hot = np.zeros(ng)
+        c_hot[hot] = c_new
+        c_star = np.maximum.reduceat(c_hot[est.index], est.offsets[:-1])
+        nb = est.index
+        sim.limit_steps(nb, self._courant(sim, nb, self._sound(sim, nb) +
+                                          np.repeat(c_star, est.counts)))
+
+    def _kf(self, sim, s, dE):
+        p = sim.particles
+        ng = sim.n_gas
+        est = self._estimate(sim, s)
+        own = est.owners()
+        dirs = hrandom.directions(sim.seed, hrandom.STREAM_FEEDBACK, p.ids[s][own],
+                                  p.ids[est.index], sim.step_count, p.ndim)
+        v = sim.velocities_now()[:ng]
+        dv = FB.kinetic_kicks(est, dE, p.mass[:ng], v, dirs)
+        np.add.at(p.vel, est.index, dv)
+        kick = np.sqrt((dv ** 2).sum(axis=1))
+        kmax = np.maximum.reduceat(kick, est.offsets[:-1])
+        nb = est.index
+        vsig = (sim.forces.vsig[nb] if sim.forces is not None else 2.0 * self._sound(sim, nb))
+        sim.limit_steps(nb, self._courant(sim, nb, vsig + 3.0 * (kick + np.repeat(kmax,
+                                                                                  est.counts))))
+
+    def _pp(self, sim, s, dE):
+        p = sim.particles
+        est = self._estimate(sim, s)
+        p.fields["PPEntropy"][s] += FB.pp_entropy(dE, est.rho, self.gamma)
+        self._limit_pp(sim, s, est, wake=True)
+
+    def _limit_pp(self, sim, s, est, wake=False):
+        """Courant steps of the pressure particles' neighbours with the PP's sound speed;
+        returns (gas indices, steps)."""
+        A = sim.particles.fields["PPEntropy"][s]
+        c_pp = np.sqrt(self.gamma * A * est.rho ** (self.gamma - 1.0))
+        nb = est.index
+        dt = self._courant(sim, nb, self._sound(sim, nb) + np.repeat(c_pp, est.counts))
+        if wake:
+            sim.limit_steps(nb, dt)
+        return nb, dt
+
+    def timestep(self, sim):
+        p = sim.particles
+        out = np.full(p.n, np.inf)
+        if self.params["method"] == "pp" and sim.n_gas:
+            s = self._live(sim)
+            if s.size:
+                nb, dt = self._limit_pp(sim, s, self._estimate(sim, s))
+                np.minimum.at(out, nb, dt)
+        if self.params["star_dt"] is not None:
+            st = np.flatnonzero(p.kind == STAR)
+            age = sim.t - p.fields["BirthTime"][st]
+            young = st[(age >= 0) & (age < (self.dt_sn if self.dt_sn is not None else np.inf))]
+            out[young] = self.params["star_dt"]
+        return out
+
+    def accelerations(self, sim):
+        if self.params["method"] != "pp":
+            return None
+        p = sim.particles
+        ng = sim.n_gas
+        s = self._live(sim)
+        if s.size == 0 or ng == 0:
+            return None
+        est = self._estimate(sim, s)
+        a_pp = FB.pp_accelerations(est, p.fields["PPEntropy"][s], self.gamma)
+        act = sim.active_gas
+        # the active gas and each one's step (weights of the momentum it receives)
+        on = np.zeros(ng, dtype=bool)
+        on[act] = True
+        dt_g = np.zeros(ng)
+        if isinstance(act, slice) or np.isscalar(sim.active_dt):
+            dt_g[act] = sim.active_dt if np.isscalar(sim.active_dt) else 1.0
+            w_g = np.ones(ng)                            # equal steps: weights cancel
+        else:
+            dt_g[act] = sim.active_dt[:act.size]
+            w_g = dt_g
+        ok = on[est.index]
+        m = p.mass[est.index]
+        a = np.where(ok[:, None], a_pp, 0.0)
+        own = est.owners()
+        v = sim.vel_forces                  # the velocities at this time
+        v_star = v[s]
+        power = (m * (a * v_star[own]).sum(axis=1) * dt_g[est.index]).sum()
+        mode = self.params["momentum_correction"]
+        if mode != "none":
+            gained = np.zeros((s.size, p.ndim))
+            for c in range(p.ndim):
+                gained[:, c] = np.bincount(own, weights=m * a[:, c] * w_g[est.index],
+                                           minlength=s.size)
+            corr = FB.correction_accelerations(est, -gained, p.mass[:ng],
+                                               np.where(ok, w_g[est.index], 1.0), mode, ok)
+            a = a + corr
+            power += (m * (corr * v[est.index]).sum(axis=1) * dt_g[est.index]).sum()
+        self.injected += float(power)
+        out = np.zeros_like(p.pos)
+        for c in range(p.ndim):
+            out[:ng, c] = np.bincount(est.index, weights=a[:, c], minlength=ng)
+        return out
+
+    def energy(self, sim):
+        if self.params["method"] != "pp" or sim.n_gas == 0:
+            return 0.0
+        s = self._live(sim)
+        if s.size == 0:
+            return 0.0
+        est = self._estimate(sim, s)
+        return float(FB.pp_energy(sim.particles.fields["PPEntropy"][s], est.rho,
+                                  self.gamma).sum())
+
+    def energy_change(self, sim):
+        return self.injected
+
+    def diagnostics(self, sim):
+        out = {"E_feedback": self.injected}
+        if self.params["method"] == "pp":
+            out["pressure_particles"] = int(self._live(sim).size)
+        return out
+
+    def snapshot_groups(self, sim) -> dict:
+        """The live pressure particles as a PartType5 group (derived from the stars)."""
+        if self.params["method"] != "pp" or sim.n_gas == 0:
+            return {}
+        p = sim.particles
+        s = self._live(sim)
+        if s.size == 0:
+            return {}
+        est = self._estimate(sim, s)
+        A = p.fields["PPEntropy"][s]
+        return {"PartType5": {"Coordinates": p.pos[s], "Velocities": p.vel[s],
+                              "Masses": np.zeros(s.size), "ParticleIDs": p.ids[s],
+                              "Entropies": A, "Density": est.rho, "SmoothingLength": est.h,
+                              "PPEnergy": FB.pp_energy(A, est.rho, self.gamma),
+                              "InternalEnergy": specific_energy(A, est.rho, self.gamma)}}
