@@ -39,8 +39,9 @@ from hydro.analytic import sedov  # noqa: E402
 
 
 def radial_profile(sim, nbins=40, rmax=0.5, field=None):
-    """Spherically averaged density (or ``field``) in nbins shells about the box centre."""
-    d = sim.particles.pos - 0.5 * sim.box
+    """Spherically averaged density (or ``field``) of the gas in nbins shells about the box
+    centre."""
+    d = sim.particles.pos[:sim.n_gas] - 0.5 * sim.box
     r = np.sqrt((d ** 2).sum(axis=1))
     edges = np.linspace(0, rmax, nbins + 1)
     idx = np.digitize(r, edges) - 1
