@@ -78,6 +78,13 @@ def _fmt_time(t, system):
     return f"{system.to_cgs(t, 'time') / MYR:.4g} Myr"
 
 
+def eta_seconds(t, t0, t_end, wall):
+    """Wall seconds [s] left to reach t_end at this session's rate (t - t0) / wall (t, t0,
+    t_end in one time unit, wall in s); NaN before the run has advanced."""
+    done = (t - t0) / max(t_end - t0, 1e-300)
+    return wall * (1 - done) / done if done > 0 else float("nan")
+
+
 def _fmt_duration(s):
     s = int(max(s, 0))
     return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
@@ -141,11 +148,16 @@ class Runner:
     them); ``resume`` checks the scene against the saved one (only RESUMABLE_KEYS may differ)
     and continues from the last snapshot. Both checks happen before the initial condition is
     built, and the folder is created only once the build has succeeded.
+
+    ``progress``, if given, is called as progress(t, t_end, wall_s) with every progress line
+    (t and run.t_end in code time units, wall_s the seconds since this session's run()
+    began).
     """
 
     def __init__(self, resolved: dict, out: Path | None = None, resume=False, quiet=False,
-                 overwrite=False):
+                 overwrite=False, progress=None):
         self.resolved = resolved
+        self.progress = progress
         self.out = Path(out or resolved["run"]["output"])
         self.quiet = quiet
         if resume and overwrite:
@@ -363,9 +375,8 @@ class Runner:
     def _status(self, dt, wall0, t0):
         sim = self.sim
         frac = min(sim.t / self.t_end, 1.0) if self.t_end > 0 else 1.0
-        done = (sim.t - t0) / max(self.t_end - t0, 1e-300)
         wall = time.time() - wall0
-        eta = wall * (1 - done) / done if done > 0 else float("nan")
+        eta = eta_seconds(sim.t, t0, self.t_end, wall)
         diag = {}
         for e in sim._hooks["diagnostics"]:
             diag.update(e.diagnostics(sim))
@@ -381,6 +392,12 @@ class Runner:
         return (f"[{bar}] {100 * frac:5.1f}% step {sim.step_count} t={_fmt_time(sim.t, sim.units)}"
                 f" dt={_fmt_time(dt, sim.units)} N={sim.particles.n} {extra} "
                 f"wall={_fmt_duration(wall)} ETA {_fmt_duration(eta) if eta == eta else '?'}")
+
+    def _report(self, dt, wall0, t0):
+        """The progress line (run.log, terminal) and the ``progress`` callback."""
+        self._log(self._status(dt, wall0, t0))
+        if self.progress is not None:
+            self.progress(self.sim.t, self.t_end, time.time() - wall0)
 
     # ------------------------------------------------------------------ loop
     def _on_signal(self, signum, frame):
@@ -414,13 +431,13 @@ class Runner:
                     # block steps: snapshots, stops and limits wait for the next point where
                     # all particles are in step (at the latest after dt_max)
                     if steps % log_every == 0:
-                        self._log(self._status(dt, wall0, t0))
+                        self._report(dt, wall0, t0)
                     continue
                 if sim.t >= self.next_snap * (1 - 1e-12):
                     self.write_snapshot()
                     self.next_snap += self.every
                 if steps % log_every == 0 or sim.t >= self.t_end * (1 - 1e-12):
-                    self._log(self._status(dt, wall0, t0))
+                    self._report(dt, wall0, t0)
                 if (self.out / "STOP").exists() or self._stop_signal is not None:
                     path = self._final_snapshot()
                     why = ("STOP file" if self._stop_signal is None else
