@@ -10,7 +10,9 @@ is the point's values, e.g. ``cooling.model=A__ic.n=400``), run by :func:`run_po
 Dask worker: a new folder starts, a folder whose last snapshot is before run.t_end is
 resumed (Runner's --resume), a folder that has reached run.t_end is skipped. Each folder
 also holds ``sweep_point.json`` (the energy at the start, the accumulated wall time and the
-last result). The driver writes ``DIR/sweep.json``, ``DIR/sweep.csv`` and ``DIR/sweep.png``.
+last result). A running point sends progress events (t, ETA) to the driver; a finished one
+adds its scene's headline numbers (hydro.summary) to its result. The driver writes
+``DIR/sweep.json``, ``DIR/sweep.csv``, ``DIR/sweep.png`` and ``DIR/sweep_series.png``.
 
 Without --scheduler the points run on a ``distributed.LocalCluster`` of worker processes
 (one point at a time per worker, NUMBA_NUM_THREADS = T in each worker), with at most as
@@ -26,7 +28,6 @@ import json
 import os
 import re
 import signal
-import sys
 import time
 import tomllib
 from pathlib import Path
@@ -53,14 +54,23 @@ quotes or brackets do not split). Instead of SCENE, a sweep file (TOML) may give
 (flags add to the file). Rerunning the same sweep skips the points that have reached
 run.t_end and resumes the others from their last snapshot; a failing point is reported
 and the others go on. Ctrl-C or SIGTERM cancels the points not started and asks the running
-ones to stop with a snapshot (a STOP file in their folder). Results: DIR/sweep.json,
-DIR/sweep.csv and the figure DIR/sweep.png (--metric against the first grid key, one line
-per value of the second). Needs Dask: pip install -e ".[sweep]".
+ones to stop with a snapshot (a STOP file in their folder). A running point prints
+'NAME: running t = ... / t_end (P %), ETA ...' at each further 10 % of run.t_end. Results:
+DIR/sweep.json, DIR/sweep.csv (with the scene's headline numbers: R_K for Sedov, SFR_mean
+and SFR_peak with star formation, the effects' diagnostics), the figure DIR/sweep.png
+(--metric against the first grid key, one line per value of the second) and
+DIR/sweep_series.png (every point's SFR(t), else its first diagnostic or step count against
+t). Needs Dask: pip install -e ".[sweep]".
 """
 
 POINT_FILE = "sweep_point.json"
 TOPIC = "hydro-sweep"
 GENERIC = ("t", "steps", "n_particles", "energy_rel_error")
+#: a point reports its progress at each further PROGRESS_STEP of run.t_end, and at least
+#: every PROGRESS_HEARTBEAT_S of wall time [s]; the reports come with run.log lines, so a
+#: point reports at most every run.log_every steps
+PROGRESS_STEP = 0.1
+PROGRESS_HEARTBEAT_S = 60.0
 
 
 # ------------------------------------------------------------------ grids and names
@@ -188,6 +198,27 @@ def _emit(msg: dict) -> None:
         pass
 
 
+def _progress_reporter(name: str, runner):
+    """Runner's progress callback for a point: a 'progress' event (t, run.t_end, percent,
+    ETA [s] at this session's rate) at each further PROGRESS_STEP of t_end or after
+    PROGRESS_HEARTBEAT_S without one; none at t_end (the done line follows)."""
+    from .run import _fmt_time, eta_seconds
+    t0, units = runner.sim.t, runner.sim.units
+    last = {"mark": -1, "wall": 0.0}
+
+    def progress(t, t_end, wall):
+        frac = t / t_end if t_end > 0 else 1.0
+        mark = int(frac / PROGRESS_STEP + 1e-9)
+        if frac >= 1 - 1e-12 or (mark <= last["mark"] and
+                                 wall < last["wall"] + PROGRESS_HEARTBEAT_S):
+            return
+        last.update(mark=mark, wall=wall)
+        _emit({"name": name, "event": "progress", "t_text": _fmt_time(t, units),
+               "t_end_text": _fmt_time(t_end, units), "percent": 100 * frac,
+               "eta_s": eta_seconds(t, t0, t_end, wall)})
+    return progress
+
+
 def _folder_state(out: Path, resolved: dict) -> tuple[str, float | None]:
     """'new', 'resume' or 'finished' (the last snapshot has reached run.t_end with the same
     scene) and the last snapshot's time."""
@@ -216,6 +247,12 @@ def _read_point_file(out: Path) -> dict:
         return {}
 
 
+def _one_line(e: Exception, typed=True) -> str:
+    """The first line of an exception's message, after its type name if ``typed``."""
+    line = str(e).splitlines()[0] if str(e) else ""
+    return f"{type(e).__name__}: {line}" if typed else line
+
+
 def _conserved(sim) -> float:
     e = sim.energy()
     return e["total"] - e["injected"]
@@ -230,6 +267,7 @@ def run_point(scene: str, overrides: list[str], out: str, name: str) -> dict:
         from . import scene as S                  # hydro is imported inside the worker
         from . import units as U
         from .run import Runner, _fmt_time
+        from .summary import summary
         outp = Path(out)
         resolved = S.load(scene, overrides)
         state, t_last = _folder_state(outp, resolved)
@@ -249,6 +287,7 @@ def run_point(scene: str, overrides: list[str], out: str, name: str) -> dict:
         # its first snapshot, never snapshots
         runner = Runner(resolved, out=outp, resume=(state == "resume"), quiet=True,
                         overwrite=(state == "new"))
+        runner.progress = _progress_reporter(name, runner)
         if state == "new":
             saved = {"energy0": _conserved(runner.sim), "wall_s": 0.0}
             (outp / POINT_FILE).write_text(json.dumps(saved))
@@ -267,6 +306,10 @@ def run_point(scene: str, overrides: list[str], out: str, name: str) -> dict:
         for e in sim._hooks["diagnostics"]:
             diag.update(e.diagnostics(sim))
         res["diagnostics"] = {k: float(v) for k, v in diag.items()}
+        try:                                   # a finished run stays done without them
+            res["summary"] = summary(sim, resolved, outp)
+        except Exception as e:
+            res["error"] = f"summary: {_one_line(e)}"
         import numba
         res["numba_threads"] = numba.get_num_threads()
         res["wall_s"] = time.time() - wall0
@@ -275,9 +318,8 @@ def run_point(scene: str, overrides: list[str], out: str, name: str) -> dict:
         (outp / POINT_FILE).write_text(json.dumps(saved))
     except Exception as e:                       # one point's failure must not stop the rest
         from .simulation import SimulationError
-        one_line = str(e).splitlines()[0] if str(e) else ""
-        res["error"] = (one_line if isinstance(e, (InputError, SimulationError)) else
-                        f"{type(e).__name__}: {one_line}")
+        res["error"] = (_one_line(e, typed=False)
+                        if isinstance(e, (InputError, SimulationError)) else _one_line(e))
         res["status"] = "failed"
         res["wall_s"] = time.time() - wall0
     return res
@@ -318,6 +360,13 @@ def _line(r: dict) -> str:
     what = {"done": "done", "stopped": "stopped", "skipped": "skipped (finished before)"}
     return (f"{r['name']}: {what.get(r['status'], r['status'])} at t = {r.get('t_text', '?')}, "
             f"{r.get('steps', '?')} steps, wall {r['wall_s']:.1f} s")
+
+
+def _progress_line(msg: dict) -> str:
+    from .run import _fmt_duration
+    eta = msg["eta_s"]
+    return (f"{msg['name']}: running t = {msg['t_text']} / {msg['t_end_text']} "
+            f"({msg['percent']:.0f} %), ETA {_fmt_duration(eta) if eta == eta else '?'}")
 
 
 def _echo(line: str) -> None:
@@ -371,6 +420,8 @@ def sweep(scene, grid, sets, out, scheduler=None, workers=None, threads=None, me
         if isinstance(msg, dict) and msg.get("event") == "start":
             started.add(msg["name"])
             echo(f"{msg['name']}: started ({msg['start']})")
+        elif isinstance(msg, dict) and msg.get("event") == "progress":
+            echo(_progress_line(msg))
 
     def on_signal(signum, frame):
         stop["sig"] = signum
@@ -444,11 +495,8 @@ def _bokeh_note(cluster) -> str:
     """The local dashboard only shows its plots with bokeh installed."""
     if cluster is None:
         return ""
-    try:
-        import bokeh  # noqa: F401
-        return ""
-    except ImportError:
-        return " (its plots need bokeh: pip install bokeh)"
+    from importlib.util import find_spec
+    return "" if find_spec("bokeh") else " (its plots need bokeh: pip install bokeh)"
 
 
 def threading_main() -> bool:
@@ -460,52 +508,120 @@ def _collect(f, name) -> dict:
     try:
         return f.result()
     except Exception as e:                        # the worker died, the task was lost, ...
-        return {"name": name, "status": "failed", "start": "",
-                "error": f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}",
+        return {"name": name, "status": "failed", "start": "", "error": _one_line(e),
                 "wall_s": 0.0}
 
 
 # ------------------------------------------------------------------ results
-def diagnostic_names(results) -> list[str]:
-    names = []
-    for r in results:
-        for k in r.get("diagnostics", {}):
-            if k not in names:
-                names.append(k)
-    return names
+def number_names(results, part) -> list[str]:
+    """The keys of the results' ``part`` ("summary" or "diagnostics"), first seen first."""
+    return list(dict.fromkeys(k for r in results for k in r.get(part, {})))
 
 
 def write_results(out: Path, scene, grid, sets, results, metric=None, echo=_echo) -> None:
-    diag = diagnostic_names(results)
+    """sweep.json, sweep.csv, sweep.png (``metric`` against the grid) and sweep_series.png."""
+    summ = number_names(results, "summary")
+    diag = [k for k in number_names(results, "diagnostics") if k not in summ]
+    numbers = [*summ, *diag]
     (out / "sweep.json").write_text(json.dumps(
         {"scene": str(scene), "grid": {k: [_value_text(v) for v in vals]
                                        for k, vals in grid.items()},
          "set": list(sets), "points": results}, indent=1))
-    cols = (["name", *grid, "status", "start", "wall_s", *GENERIC, *diag, "error"])
+    cols = (["name", *grid, "status", "start", "wall_s", *GENERIC, *numbers, "error"])
     with open(out / "sweep.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in results:
-            row = {**r, **r["params"], **r.get("diagnostics", {})}
+            row = {**r, **r["params"], **r.get("diagnostics", {}), **r.get("summary", {})}
             w.writerow(["" if row.get(c) is None else row.get(c, "") for c in cols])
-    default = diag[0] if diag else "energy_rel_error"
-    if metric is not None and metric not in (*GENERIC, "wall_s", *diag):
+    default = numbers[0] if numbers else "energy_rel_error"
+    if metric is not None and metric not in (*GENERIC, "wall_s", *numbers):
         echo(f"warning: --metric {metric!r} is not a result of this sweep (one of "
-             f"{', '.join((*GENERIC, 'wall_s', *diag))}); the figure shows {default}")
+             f"{', '.join((*GENERIC, 'wall_s', *numbers))}); the figure shows {default}")
         metric = None
     metric = metric or default
     plot(out / "sweep.png", grid, results, metric)
+    series = plot_series(out / "sweep_series.png", out, results, diag, echo)
     n_ok = sum(r["status"] in ("done", "skipped") for r in results)
     echo(f"hydro sweep: {n_ok}/{len(results)} points finished; wrote {out / 'sweep.json'}, "
-         f"sweep.csv, sweep.png ({metric})")
+         f"sweep.csv, sweep.png ({metric}), sweep_series.png ({series})")
 
 
 def _value(r, metric) -> float:
-    v = r.get("diagnostics", {}).get(metric, r.get(metric))
+    v = {**r.get("diagnostics", {}), **r.get("summary", {})}.get(metric, r.get(metric))
     try:
         return float(v)
     except (TypeError, ValueError):
         return float("nan")
+
+
+def _label(r, keys) -> str:
+    """A point's grid values as a legend label ('effects.' dropped)."""
+    return ", ".join(f"{k.removeprefix('effects.')}={r['params'][k]}" for k in keys)
+
+
+def _point_params(folder: Path) -> dict | None:
+    try:
+        return tomllib.loads((folder / "params.toml").read_text())
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+
+
+def plot_series(path, out: Path, results, diag, echo=_echo) -> str:
+    """All points on one plot, one line each, labelled by its grid values: SFR(t) [Msun/yr]
+    in 10 Myr bins of the star-formation event logs (hydro.analysis.sfr) when the points
+    form stars, else the first of the diagnostics ``diag`` in the run.log progress lines
+    (hydro.analysis.runlog), else the step count (the cost), against t. A point without data (not
+    run, no log, no physical units for the SFR) is left out with a note. Returns what is
+    plotted, e.g. 'SFR(t)'."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from . import units as U
+    from .analysis.runlog import log_series
+    from .analysis.sfr import run_sfr_history
+    from .summary import SFR_BIN_MYR, time_myr
+    params = {r["name"]: _point_params(out / r["folder"]) for r in results}
+    sf = any(p is not None and "star_formation" in p.get("effects", {})
+             for p in params.values())
+    logs = {} if sf else {r["name"]: log_series(out / r["folder"]) for r in results}
+    logged = {k for v in logs.values() for k in v}
+    key = "SFR" if sf else next((k for k in diag if k in logged), "step")
+    keys = list(results[0]["params"]) if results else []
+    fig, ax = plt.subplots(figsize=(6, 4))
+    physical, plotted = None, 0
+    for r in results:
+        par, why = params[r["name"]], None
+        if par is None or r.get("t") is None:
+            why = f"status {r['status']}, no finished run"
+        elif sf:
+            units = U.get_system(par["units"]["system"])
+            hist = (run_sfr_history(out / r["folder"], time_myr(r["t"], units), units,
+                                    SFR_BIN_MYR)
+                    if "star_formation" in par.get("effects", {}) else None)
+            if hist is None:
+                why = "no star formation in physical units"
+            else:
+                ax.stairs(hist[1], hist[0], label=_label(r, keys))
+        elif logs[r["name"]].get(key) is None:
+            why = f"no {key} in its run.log"
+        else:
+            ax.plot(logs[r["name"]]["t"], logs[r["name"]][key], label=_label(r, keys))
+        if why:
+            echo(f"sweep_series.png: {r['name']} left out ({why})")
+            continue
+        plotted += 1
+        physical = physical or par["units"]["system"] != "none"
+    ax.set_xlabel("t [Myr]" if physical else "t")
+    ax.set_ylabel("SFR [Msun/yr]" if sf else key)
+    if plotted:
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no point has data", ha="center", transform=ax.transAxes)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return f"{key}(t)"
 
 
 def plot(path, grid, results, metric) -> None:
@@ -522,7 +638,7 @@ def plot(path, grid, results, metric) -> None:
     fig, ax = plt.subplots(figsize=(6, 4))
     lines = {}
     for r in results:
-        label = ", ".join(f"{k}={r['params'][k]}" for k in keys[1:]) or metric
+        label = _label(r, keys[1:]) or metric
         lines.setdefault(label, {})[r["params"][keys[0]]] = _value(r, metric)
     for label, vals in lines.items():
         ax.plot(xnum, [vals.get(x, float("nan")) for x in xs], "o-", label=label)
@@ -582,5 +698,6 @@ def add_sweep_parser(sub):
     p.add_argument("--threads-per-worker", type=int, default=None, metavar="T",
                    help="numba threads per LocalCluster worker (default: cores / workers)")
     p.add_argument("--metric", default=None,
-                   help="result shown in sweep.png (default: the first diagnostic)")
+                   help="result shown in sweep.png (default: the first headline number, "
+                   "else the first diagnostic)")
     p.set_defaults(func=cmd_sweep)

@@ -1,23 +1,33 @@
 """hydro sweep: grid expansion and folder names, a 2 x 2 sweep on a LocalCluster with a failing
-point, a resumed interrupted point and skipped finished points on rerun, and the same kind of
-sweep (from a sweep file) through a scheduler and a worker started as separate processes."""
+point, a resumed interrupted point and skipped finished points on rerun, its progress lines,
+summary columns and figures, and the same kind of sweep (from a sweep file) through a
+scheduler and a worker started as separate processes; the headline numbers (hydro.summary)
+of a small Sedov run and of a hand-made star-formation log."""
 from __future__ import annotations
 
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
-from hydro import cli
+from hydro import cli, eventlog
 from hydro import scene as S
 from hydro import sweep as SW
+from hydro import units as U
+from hydro.analytic import sedov
+from hydro.analysis.sfr import EVENT_LOG, run_sfr_history, sfr_history
 from hydro.run import Runner
 from hydro.schema import InputError
+from hydro.summary import summary
+from hydro.units import MYR
 
 # dask[distributed] is in the test extras: without it the sweep tests fail, they do not skip
 
@@ -81,11 +91,18 @@ def test_local_sweep_failure_resume_and_skip(tmp_path, capsys):
                    quiet=True)
     first.run(max_steps=2)
     n_snaps = len(first.snapshot_paths())
-    argv = ["sweep", "sedov", *GRID, "--set", SEDOV[0], "--workers", "2", "--out", str(out)]
+    argv = ["sweep", "sedov", *GRID, "--set", SEDOV[0], "--set", "run.log_every=1",
+            "--workers", "2", "--out", str(out)]
     assert cli.main(argv) == 1                                  # one point failed
     text = capsys.readouterr().out
     assert "dashboard" in text.splitlines()[0]
     assert f"{name}: started (resumed at t = " in text
+    # progress events from the workers: t, t_end, percent and ETA, for the fresh and the
+    # resumed points alike
+    running = re.findall(r"^(\S+): running t = \S+ / 0\.005 \(\d+ %\), ETA \d+m\d\ds$", text,
+                         re.M)
+    assert {name, "ic.n=400__ic.n_inject=1"} <= set(running), text
+    assert "ic.n=400__ic.n_inject=500: running" not in text
     rows = _rows(out / "sweep.csv")
     assert {n: r["status"] for n, r in rows.items()} == {
         "ic.n=400__ic.n_inject=1": "done", "ic.n=400__ic.n_inject=500": "failed",
@@ -101,6 +118,11 @@ def test_local_sweep_failure_resume_and_skip(tmp_path, capsys):
                 assert float(r["energy_rel_error"]) < 1e-2
             else:                       # the pre-run folder has no sweep record of E(t = 0)
                 assert r["energy_rel_error"] == ""
+            # the Sedov summary against R_s(t = 0.005) = 0.1383 (at N = 400-800 R_s is about
+            # one particle spacing: R_K is off by +38 % and +13 % with n_inject = 1, measured;
+            # test_summary_of_a_sedov_run checks its accuracy)
+            assert float(r["R_K"]) / (1 + float(r["R_K_rel_error"])) == \
+                pytest.approx(sedov.shock_radius(0.005), rel=1e-9)
     # the interrupted point was resumed (same run id, snapshots kept), not restarted
     assert rows[name]["start"].startswith("resumed")
     params = (out / name / "params.toml").read_text()
@@ -109,6 +131,9 @@ def test_local_sweep_failure_resume_and_skip(tmp_path, capsys):
     data = json.loads((out / "sweep.json").read_text())
     assert [p["params"] for p in data["points"]][1] == {"ic.n": "400", "ic.n_inject": "500"}
     assert (out / "sweep.png").stat().st_size > 1000
+    assert (out / "sweep_series.png").stat().st_size > 1000      # steps(t): no diagnostics
+    assert "sweep_series.png: ic.n=400__ic.n_inject=500 left out (status failed" in text
+    assert "sweep.png (R_K), sweep_series.png (step(t))" in text.splitlines()[-1]
     threads = SW.local_size(4, workers=2)[1]                  # NUMBA_NUM_THREADS in the workers
     assert {p.get("numba_threads") for p in data["points"] if p["status"] == "done"} == {threads}
     # rerun: the finished points are skipped (snapshots untouched), the failed one fails again
@@ -136,17 +161,20 @@ def test_sweep_file_through_a_separate_scheduler(tmp_path, capsys):
                                       env=env, cwd=tmp_path, stderr=subprocess.DEVNULL))
         f = tmp_path / "eps.toml"
         f.write_text('scene = "two-phase-box-small"\n[grid]\n"effects.cooling.eps" = [0.05, '
-                     '0.06]\n[set]\n"ic.n" = 300\n"run.t_end" = "2 Myr"\n')
+                     '0.06]\n[set]\n"ic.n" = 300\n"run.t_end" = "2 Myr"\n"run.log_every" = 1\n')
         out = tmp_path / "eps"
         assert cli.main(["sweep", str(f), "--scheduler", address, "--out", str(out)]) == 0
         text = capsys.readouterr().out
         assert f"scheduler {address}" in text
+        assert re.search(r"^cooling.eps=0.05: running t = \S+ Myr / 2 Myr \(\d+ %\), ETA ", text,
+                         re.M), text                   # progress through the scheduler
         rows = _rows(out / "sweep.csv")
         assert list(rows) == ["cooling.eps=0.05", "cooling.eps=0.06"]
         for r in rows.values():
             assert r["status"] == "done" and r["t"] and int(r["steps"]) >= 1
             assert 0 <= float(r["cold"]) <= 1 and 0 <= float(r["warm"]) <= 1  # diagnostics
-        assert "(cold)" in text.splitlines()[-1]          # the figure's default metric
+        assert "(cold), sweep_series.png (cold(t))" in text.splitlines()[-1]  # default metric
+        assert (out / "sweep_series.png").stat().st_size > 1000
     finally:
         for p in procs[::-1]:
             p.terminate()
@@ -174,3 +202,71 @@ def test_sigterm_stops_running_points_with_a_snapshot(tmp_path):
             assert 0 < float(r["t"]) < 0.05
             assert "stopped by STOP file" in (out / n / "run.log").read_text()
             assert not (out / n / "STOP").exists()
+
+
+def test_summary_of_a_sedov_run(tmp_path):
+    """R_K of the Sedov scene at N = 2000, t = 0.02 against R_s = 0.2408: measured R_K / R_s - 1
+    = +2.4 % (glass seed 0), +1.4 % to +3.1 % over the seeds 0-5 (the shock is ~2 smoothing
+    lengths wide at this resolution); bound 6 %, twice the largest of the six."""
+    runner = Runner(S.load("sedov", ["ic.n=2000", "run.t_end=0.02"]), out=tmp_path,
+                    quiet=True)
+    runner.run()
+    got = summary(runner.sim, runner.resolved, tmp_path)
+    assert set(got) == {"R_K", "R_K_rel_error"}
+    assert abs(got["R_K_rel_error"]) < 0.06, got
+    assert got["R_K"] == pytest.approx(0.2408 * (1 + got["R_K_rel_error"]), rel=1e-3)
+
+
+def test_sfr_history_and_summary_by_hand(tmp_path):
+    """5 stars at 1, 9.99, 10, 15 and 25 Myr of 1-5e6 Msun, 10 Myr bins to t = 25 Myr: bins
+    [0, 10), [10, 20), [20, 25] (the 5 Myr rest is half a bin: a bin of its own) hold 3e6,
+    7e6 and 5e6 Msun over 10, 10 and 5 Myr, i.e. 0.3, 0.7 and 1.0 Msun/yr; the mean is
+    15e6 Msun / 25 Myr = 0.6 Msun/yr."""
+    times, masses = [1.0, 9.99, 10.0, 15.0, 25.0], [1e6, 2e6, 3e6, 4e6, 5e6]
+    edges, sfr = sfr_history(times, masses, 10.0, 25.0)
+    assert edges.tolist() == [0.0, 10.0, 20.0, 25.0]
+    assert sfr == pytest.approx([0.3, 0.7, 1.0], rel=1e-12)
+    edges, sfr = sfr_history(times[:2], masses[:2], 10.0, 20.0)     # t_end a multiple of
+    assert edges.tolist() == [0.0, 10.0, 20.0] and sfr == pytest.approx([0.3, 0.0])
+    # t_end = 22: the 2 Myr rest widens the last bin to [10, 22]: 7e6 Msun / 12 Myr (the
+    # star at 25 Myr is after t_end)
+    edges, sfr = sfr_history(times, masses, 10.0, 22.0)
+    assert edges.tolist() == [0.0, 10.0, 22.0] and sfr == pytest.approx([0.3, 7 / 12])
+    assert sfr_history(times, masses, 10.0, 4.0)[0].tolist() == [0.0, 4.0]
+    assert sfr_history([], [], 10.0, 0.0)[1].size == 0
+    with pytest.raises(ValueError, match="positive width"):
+        sfr_history(times, masses, 0.0, 25.0)
+    # the summary of a star-forming scene reads the run's event log (code units: Msun)
+    code = U.get_system("code")
+    eventlog.append(tmp_path / EVENT_LOG, {"time_myr": np.array(times),
+                                           "star_mass": np.array(masses)})
+    sim = SimpleNamespace(t=25 * MYR / code.time, units=code, n_gas=0)
+    got = summary(sim, S.load("sf-cloud"), tmp_path)
+    assert got == pytest.approx({"SFR_mean": 0.6, "SFR_peak": 1.0}, rel=1e-9)
+    assert summary(sim, S.load("sf-cloud"), tmp_path / "none") == {"SFR_mean": 0.0,
+                                                                   "SFR_peak": 0.0}
+    assert run_sfr_history(tmp_path, 25.0, U.get_system("none")) is None
+
+
+def test_series_figure_of_star_forming_points(tmp_path):
+    """sweep_series.png of a star-forming scene: SFR(t) from each point's event log; a point
+    that did not run is left out with a note."""
+    resolved = S.load("sf-cloud")
+    code = U.get_system("code")
+    results = []
+    for k, f in enumerate(("2.5", "5")):
+        folder = tmp_path / f"star_formation.f_sf={f}"
+        folder.mkdir()
+        (folder / "params.toml").write_text(S.to_toml(resolved))
+        eventlog.append(folder / EVENT_LOG, {"time_myr": np.array([3.0, 12.0 + k]),
+                                             "star_mass": np.array([1e4, 2e4])})
+        results.append({"name": folder.name, "folder": folder.name, "status": "done",
+                        "t": 20 * MYR / code.time, "params": {"effects.star_formation.f_sf": f}})
+    results.append({"name": "star_formation.f_sf=10", "folder": "star_formation.f_sf=10",
+                    "status": "failed", "params": {"effects.star_formation.f_sf": "10"}})
+    notes = []
+    assert SW.plot_series(tmp_path / "s.png", tmp_path, results, ["cold"], notes.append) == \
+        "SFR(t)"
+    assert (tmp_path / "s.png").stat().st_size > 1000
+    assert notes == ["sweep_series.png: star_formation.f_sf=10 left out (status failed, no "
+                     "finished run)"]
