@@ -270,3 +270,20 @@ def test_series_figure_of_star_forming_points(tmp_path):
     assert (tmp_path / "s.png").stat().st_size > 1000
     assert notes == ["sweep_series.png: star_formation.f_sf=10 left out (status failed, no "
                      "finished run)"]
+
+
+def test_log_series_drops_what_a_resumed_session_redid(tmp_path):
+    """run.log of a run stopped at 3 Myr after logging 4 Myr, resumed from its 2 Myr
+    snapshot: the 3 and 4 Myr lines of the first session give way to the second's."""
+    from hydro.analysis.runlog import log_series
+    line = "[#...] {p:5.1f}% step {s} t={t} Myr dt=1 Myr N=400 cold=0.{c} warm=1 wall=0m00s ETA ?"
+    (tmp_path / "run.log").write_text("\n".join([
+        line.format(p=10, s=1, t=2, c=1), line.format(p=15, s=2, t=3, c=2),
+        line.format(p=20, s=3, t=4, c=3), "stopped by STOP file at t = 4 Myr: wrote ...",
+        "resumed run x from snapshot_0001.hdf5 at t = 2 Myr, step 1",
+        line.format(p=15, s=2, t=3, c=5), "done: t = 3 Myr in 2 steps; timing {}"]) + "\n")
+    got = log_series(tmp_path)
+    assert got["t"].tolist() == [2.0, 3.0] and got["step"].tolist() == [1.0, 2.0]
+    assert got["cold"].tolist() == [0.1, 0.5] and set(got) == {"t", "step", "dt", "N", "cold",
+                                                               "warm"}
+    assert log_series(tmp_path / "missing") == {}
