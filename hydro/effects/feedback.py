@@ -31,7 +31,9 @@ Methods (hydro.stars.feedback for the formulae):
 Time steps. Gas the feedback heats or kicks is woken (Simulation.limit_steps) to the
 Courant step of its new signal velocity (SP: 2 c_new for the heated particle, c_j + c_new
 for the star's other neighbours; KF: v_sig + 3 (|dv_i| + max |dv|)); the neighbours of a
-pressure particle keep steps below C_cfl h_i / (c_i + c_PP) (``timestep``).
+pressure particle keep steps below C_cfl h_i / (c_i + c_PP) (``timestep``), with c_PP the
+sound speed of its energy shared by the gas mass in its support
+(hydro.stars.feedback.pp_sound_speed).
 
 Energy monitor. ``energy_change`` counts what the feedback gave: SP and KF exactly the
 energies, PP each raise of E_PP, minus E_PP at a pressure particle's end, plus the work of
@@ -94,6 +96,11 @@ class Feedback(Effect):
             raise InputError(f"{where('schedule')} = 'continuous' needs physical units (the "
                              "budget is in erg per Msun over Myr): set [units] system = "
                              "'code', or use schedule = 'instant' with an energy")
+        if (params["schedule"] == "instant" and params["energy"] is None and
+                resolved["units"]["system"] == "none"):
+            raise InputError(f"{where('energy')} is needed with schedule = 'instant' and units "
+                             "'none' (the default eps_sn n_sn E_sn m_* is in erg per Msun); "
+                             "set an energy per star")
         if params["t_lag"] and params["schedule"] == "instant":
             raise InputError(f"{where('t_lag')} = {show(params['t_lag'])} has no meaning with "
                              "schedule = 'instant'; remove it")
@@ -264,27 +271,41 @@ class Feedback(Effect):
         p = sim.particles
         est = self._estimate(sim, s)
         p.fields["PPEntropy"][s] += FB.pp_entropy(dE, est.rho, self.gamma)
-        self._limit_pp(sim, s, est, wake=True)
+        self._limit_pp(sim, wake=True)
 
-    def _limit_pp(self, sim, s, est, wake=False):
-        """Courant steps of the pressure particles' neighbours with the PP's sound speed;
-        returns (gas indices, steps)."""
+    def _limit_pp(self, sim, wake=False):
+        """Steps of the live pressure particles' neighbours: Courant with the PP's sound
+        speed, C_cfl h_i / (c_i + c_PP), and C_acc sqrt(h_i / |a_i|) with a_i the sum of
+        the pressure particles' forces at their present entropies (a raise of A_PP, or
+        many overlapping PPs, strengthen it before the neighbour's next forces). Returns
+        (gas indices, steps); ``wake``: also Simulation.limit_steps them."""
+        s = self._live(sim)
+        if s.size == 0:
+            return np.zeros(0, np.int64), np.zeros(0)
+        est = self._estimate(sim, s)
         A = sim.particles.fields["PPEntropy"][s]
-        c_pp = np.sqrt(self.gamma * A * est.rho ** (self.gamma - 1.0))
+        c_pp = FB.pp_sound_speed(A, est, self.gamma)
         nb = est.index
-        dt = self._courant(sim, nb, self._sound(sim, nb) + np.repeat(c_pp, est.counts))
+        ng = sim.n_gas
+        dt = np.full(ng, np.inf)
+        np.minimum.at(dt, nb, self._courant(sim, nb, self._sound(sim, nb) +
+                                            np.repeat(c_pp, est.counts)))
+        a = FB.pp_accelerations(est, A, self.gamma)
+        amag = np.sqrt(sum(np.bincount(nb, weights=a[:, c], minlength=ng) ** 2
+                           for c in range(a.shape[1])))
+        g = np.unique(nb)
+        with np.errstate(divide="ignore"):
+            dt[g] = np.minimum(dt[g], sim.acc_factor * np.sqrt(sim.dens.h[g] / amag[g]))
         if wake:
-            sim.limit_steps(nb, dt)
-        return nb, dt
+            sim.limit_steps(g, dt[g])
+        return g, dt[g]
 
     def timestep(self, sim):
         p = sim.particles
         out = np.full(p.n, np.inf)
         if self.params["method"] == "pp" and sim.n_gas:
-            s = self._live(sim)
-            if s.size:
-                nb, dt = self._limit_pp(sim, s, self._estimate(sim, s))
-                np.minimum.at(out, nb, dt)
+            g, dt = self._limit_pp(sim)
+            out[g] = dt
         if self.params["star_dt"] is not None:
             st = np.flatnonzero(p.kind == STAR)
             age = sim.t - p.fields["BirthTime"][st]

@@ -95,6 +95,17 @@ def pp_energy(A, rho, gamma):
     return np.asarray(A) * np.asarray(rho) ** (gamma - 1.0) / (gamma - 1.0)
 
 
+def pp_sound_speed(A, est, gamma) -> np.ndarray:
+    """The signal speed a pressure particle gives its neighbours: the sound speed of its
+    energy E_PP shared by the gas mass in its support, M = c_D (2 h)^D rho_PP (= N_nb m_ref
+    where the constraint holds), c^2 = gamma (gamma - 1) E_PP / M. (A_PP rho^(gamma-1) alone
+    is an energy, not a specific energy: the point has no mass.)"""
+    from sph.smoothing import volume_constant
+    ndim = est.dx.shape[1]
+    M = volume_constant(ndim) * (2.0 * est.h) ** ndim * est.rho
+    return np.sqrt(gamma * (gamma - 1.0) * pp_energy(A, est.rho, gamma) / M)
+
+
 def neighbour_weights(est) -> np.ndarray:
     """W(r_i, h_*) of every listed neighbour of a sph.points.PointEstimate."""
     ndim = est.dx.shape[1] if est.dx.ndim == 2 else 3
