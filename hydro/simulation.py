@@ -511,13 +511,21 @@ class Simulation:
         return self.blocks is None or self.blocks.synchronised()
 
     def run(self, t_end, callback=None, max_steps=None):
-        """Step until t_end (the last step is shortened to land on it).
+        """Step until t_end (global steps: the last step is shortened to land on it; block
+        steps: t_end must be a multiple of dt_max, where all particles end their steps).
 
         ``callback(sim)`` is called after every step; return True from it to stop early.
         """
+        if self.blocks is not None:
+            k = t_end / self.blocks.dt_max
+            if abs(k - round(k)) > 1e-9 * max(k, 1.0):
+                raise ValueError(f"block time steps end together only at multiples of dt_max = "
+                                 f"{self.blocks.dt_max:g}; run to one (t_end = {t_end:g})")
         while self.t < t_end * (1 - 1e-12):
-            dt = min(self.timestep(), t_end - self.t)
-            self.step(dt)
+            if self.blocks is None:
+                self.step(min(self.timestep(), t_end - self.t))
+            else:
+                self.step()
             if callback is not None and callback(self):
                 break
             if max_steps is not None and self.step_count >= max_steps:
