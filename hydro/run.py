@@ -216,6 +216,7 @@ class Runner:
         if not self.out.is_dir():
             raise InputError(f"output folder {self.out} is a file; choose another --out")
         theirs = [*self.snapshot_paths(), *self.out.glob("snapshot_*.hdf5.tmp"),
+                  *self.out.glob("*_events.csv"),        # effects' event logs (hydro.eventlog)
                   *(self.out / n for n in _RUN_FILES if (self.out / n).exists())]
         if not theirs:
             return

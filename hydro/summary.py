@@ -1,7 +1,8 @@
 """Headline numbers of a run, chosen by what its scene contains: hydro sweep's result
 columns (and the galaxy issue's ``hydro analyse``).
 
-- A Sedov blast (ic.kind = "sedov", or a scene named sedov*): ``R_K`` [length], the
+- A Sedov blast (ic.kind = "sedov", or a scene named sedov*, such as sedov-feedback, whose
+  blast is its star's feedback energy, centred on the star): ``R_K`` [length], the
   kinetic-energy shock radius <r>_K / 0.933 of the gas (hydro.analytic.sedov.kinetic_radius:
   positions and velocities only, no density estimate), and ``R_K_rel_error`` = R_K / R_s - 1
   against the self-similar R_s = xi_0 (E t^2 / rho_0)^(1/5) at the run's time.
@@ -47,9 +48,13 @@ def summary(sim, resolved: dict, run_dir) -> dict[str, float]:
         ng = sim.n_gas
         p = sim.particles
         box = np.broadcast_to(np.asarray(q["domain"]["box"], dtype=np.float64), (3,))
-        rk = sedov.kinetic_radius(p.pos[:ng], p.vel[:ng], p.mass[:ng], 0.5 * box, sim.box,
+        # the blast of the sedov IC is at the box centre; a feedback blast at its star
+        centre = p.pos[ng] if p.n > ng else 0.5 * box
+        energy = (q["ic"]["energy"] if q["ic"]["kind"] == "sedov" else
+                  q["effects"]["feedback"]["energy"])
+        rk = sedov.kinetic_radius(p.pos[:ng], p.vel[:ng], p.mass[:ng], centre, sim.box,
                                   sim.gamma)
-        rs = float(sedov.shock_radius(sim.t, q["ic"]["energy"], q["ic"]["density"], sim.gamma))
+        rs = float(sedov.shock_radius(sim.t, energy, q["ic"]["density"], sim.gamma))
         out.update(R_K=rk, R_K_rel_error=rk / rs - 1.0)
     if "star_formation" in resolved.get("effects", {}):
         hist = run_sfr_history(Path(run_dir), time_myr(sim.t, sim.units), sim.units,

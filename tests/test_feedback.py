@@ -298,3 +298,18 @@ def test_feedback_in_cold_dense_gas_is_stable(method):
     fb = next(x for x in sim.effects if x.name == "feedback")
     assert fb.injected > 0
     assert abs(e["total"] - e["injected"] - c0) < 0.05 * fb.injected
+
+
+def test_summary_of_a_feedback_blast(tmp_path):
+    """hydro sweep's headline numbers for sedov-feedback: R_K about the star, against the
+    shock radius of the feedback's energy."""
+    from hydro.summary import summary
+    r = S.load("sedov-feedback", ["ic.n=2000", "run.t_end=0.01", "effects.feedback.energy=2.0"])
+    sim, _ = S.build(r)
+    sim.run(0.01)
+    ng = sim.n_gas
+    p = sim.particles
+    got = summary(sim, r, tmp_path)
+    RK = sedov.kinetic_radius(p.pos[:ng], p.vel[:ng], p.mass[:ng], p.pos[ng], sim.box)
+    assert got["R_K"] == RK
+    assert got["R_K_rel_error"] == RK / sedov.shock_radius(0.01, 2.0) - 1

@@ -41,8 +41,11 @@ def test_new_run_refuses_another_runs_folder(tmp_path):
     first = _run(tmp_path / "a")
     with pytest.raises(InputError, match=rf"holds a run \(run {first.run_id}, 5 snapshots.*--resume.*--overwrite"):
         Runner(S.load("two-phase-box-small", OV), out=tmp_path / "a", quiet=True)
-    # --overwrite removes the old files: afterwards only the new run's snapshots are there
+    # --overwrite removes the old files (an effect's event log too): afterwards only the new
+    # run's snapshots are there
+    (tmp_path / "a" / "star_formation_events.csv").write_text("time,star_mass\n1.0,2.0\n")
     second = _run(tmp_path / "a", OV[:2] + ["run.snapshot_every='4 Myr'"], overwrite=True)
+    assert not (tmp_path / "a" / "star_formation_events.csv").exists()
     snaps = second.snapshot_paths()
     assert len(snaps) == 3 and {run_id_of(p)[0] for p in snaps} == {second.run_id}
     assert second.run_id != first.run_id
