@@ -48,6 +48,7 @@ PACKAGES = ("dtfe", "sph", "hydro")
 CORE = "tests/test_hydro_core.py::"
 VALID = "tests/test_hydro_validation.py::"
 RUNS = "tests/test_scenes_runs.py::"
+FB = "tests/test_feedback.py::"
 
 
 @dataclass(frozen=True)
@@ -226,6 +227,41 @@ MUTATIONS = [
       "lag = blocks.elapsed() - 0.5 * blocks.dt_open", "lag = blocks.elapsed() - 1.0 * blocks.dt_open",
       ("tests/test_block_steps.py::test_block_steps_on_one_level_are_global_steps",),
       "wrong half step"),
+    # --- supernova feedback (hydro/stars/feedback.py, sph/points.py, hydro/effects) ------
+    M("fb-kf-momentum", "hydro/stars/feedback.py", "KF: kicks' momentum removed, dv -= P W/rho",
+      "out[k, c] -= P[c] * w[k] / rho[p]", "out[k, c] -= 0.0 * P[c] * w[k] / rho[p]",
+      (FB + "test_kinetic_kicks_carry_exactly_the_energy_and_no_momentum",), "no correction"),
+    M("fb-pp-f", "hydro/stars/feedback.py", "PP force -f A rho^(gamma-2) grad W",
+      "coef = est.f * np.asarray(A, dtype=np.float64) * est.rho ** (gamma - 2.0)",
+      "coef = np.asarray(A, dtype=np.float64) * est.rho ** (gamma - 2.0)",
+      (FB + "test_pressure_particle_force_is_the_gradient_of_its_energy",), "f_PP dropped"),
+    M("fb-pp-sign", "hydro/stars/feedback.py", "PP force -f A rho^(gamma-2) grad W",
+      "s = np.where(est.r > 0, -coef[own] * dwdr / est.r, 0.0)",
+      "s = np.where(est.r > 0, coef[own] * dwdr / est.r, 0.0)",
+      (FB + "test_pressure_particle_force_is_the_gradient_of_its_energy",), "wrong sign"),
+    M("fb-sp-entropy", "hydro/stars/feedback.py", "SP: Delta A = (gamma-1) E/(m rho^(gamma-1))",
+      "return (gamma - 1.0) * np.asarray(energy) / (np.asarray(mass)",
+      "return gamma * np.asarray(energy) / (np.asarray(mass)",
+      (FB + "test_thermal_and_pp_entropies_hold_the_energy",), "gamma for gamma - 1"),
+    M("fb-corr-dt", "hydro/stars/feedback.py", "momentum correction a_i = P W_i/(rho_e dt_i)",
+      "s = np.where(ok & (rho_e[own] > 0), w / (rho_e[own] * dt), 0.0)",
+      "s = np.where(ok & (rho_e[own] > 0), w / rho_e[own], 0.0)",
+      (FB + "test_momentum_corrections_give_back_the_momentum",), "dt_i dropped"),
+    M("fb-booking", "hydro/effects/feedback.py", "energy monitor: injected += the energy given",
+      "self.injected += float(dE.sum())", "self.injected += 0.98 * float(dE.sum())",
+      (FB + "test_sedov_feedback_conserves_energy_and_finds_the_shock",), "factor 0.98"),
+    M("pt-gradh", "sph/points.py", "grad-h factor at a point f = 1/(1 + h/(D rho) drho/dh)",
+      "f = np.where(capped, 1.0, 1.0 / (1.0 + h * drho / (ndim * rho)))",
+      "f = np.where(capped, 1.0, 1.0 / (1.0 + h * drho / rho))",
+      (FB + "test_point_estimate_matches_brute_force",), "D dropped"),
+    M("block-wake", "hydro/blocks.py", "wake: particles move to the deeper level",
+      "deeper = L > self.level[idx]", "deeper = L < self.level[idx]",
+      (FB + "test_block_wake_cuts_running_and_new_steps",), "wrong comparison"),
+    M("wake-entropy", "hydro/simulation.py", "woken particle gives back its unused entropy kick",
+      "p.entropy[g] += 0.5 * (dt_step[gs] - dt_open[gs]) * self.forces.dAdt[g]",
+      "p.entropy[g] += 0.5 * (dt_open[gs] - dt_step[gs]) * self.forces.dAdt[g]",
+      ("tests/test_block_steps.py", FB + "test_sedov_feedback_conserves_energy_and_finds_the_shock"),
+      "wrong sign"),
     # --- units (hydro/units.py) -------------------------------------------------------------
     M("units-year", "hydro/units.py", "unit conversion: Julian year",
       "YR = 3.15576e7", "YR = 3.1536e7",
