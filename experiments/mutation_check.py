@@ -260,8 +260,7 @@ MUTATIONS = [
     M("wake-entropy", "hydro/simulation.py", "woken particle gives back its unused entropy kick",
       "p.entropy[g] += 0.5 * (dt_step[gs] - dt_open[gs]) * self.forces.dAdt[g]",
       "p.entropy[g] += 0.5 * (dt_open[gs] - dt_step[gs]) * self.forces.dAdt[g]",
-      ("tests/test_block_steps.py", FB + "test_sedov_feedback_conserves_energy_and_finds_the_shock"),
-      "wrong sign"),
+      (FB + "test_woken_particle_keeps_the_entropy_integral",), "wrong sign"),
     # --- units (hydro/units.py) -------------------------------------------------------------
     M("units-year", "hydro/units.py", "unit conversion: Julian year",
       "YR = 3.15576e7", "YR = 3.1536e7",

@@ -313,3 +313,34 @@ def test_summary_of_a_feedback_blast(tmp_path):
     RK = sedov.kinetic_radius(p.pos[:ng], p.vel[:ng], p.mass[:ng], p.pos[ng], sim.box)
     assert got["R_K"] == RK
     assert got["R_K_rel_error"] == RK / sedov.shock_radius(0.01, 2.0) - 1
+
+
+def test_woken_particle_keeps_the_entropy_integral():
+    """A gas particle woken in mid-step (Simulation.limit_steps) ends its cut step with
+    A = A_start + dt/2 (dA/dt_start + dA/dt_end): the opening kick it did not use is given
+    back (before the sources act), as for the limiter's wake-ups."""
+    from hydro import ic
+    from hydro.particles import Particles
+    from hydro.simulation import Simulation
+    x = ic.glass(512, 1.0, seed=0)
+    v = -0.3 * (x - 0.5)                          # converging: viscous heating, dA/dt > 0
+    hot = np.argsort(((x - 0.3) ** 2).sum(axis=1))[:6]
+    v[hot] *= 10.0                                # a few particles on deeper levels
+    sim = Simulation(Particles(x, v, 1.0 / 512, 1e-3), "sph", box=1.0,
+                     timestepping="block", dt_max=0.05, max_level=12, limiter=None)
+    sim.compute()
+    A_s, d_s = sim.particles.entropy.copy(), sim.forces.dAdt.copy()
+    sim.step()
+    b = sim.blocks
+    mid = np.flatnonzero((b.ti_end > b.ti) & (b.level == b.level.min()) & (d_s > 0))
+    k = int(mid[np.argmax(d_s[mid])])
+    sim.limit_steps([k], 2.5 * sim.t)                # cut its step: it ends soon
+    assert b.ti_end[k] < b.ti + b.step_ticks(b.level.min())
+    while b.ti_end[k] > b.ti or sim.t == 0:
+        sim.step()
+        if b.ti_begin[k] == b.ti:
+            break
+    dt = sim.t
+    expect = A_s[k] + 0.5 * dt * (d_s[k] + sim.forces.dAdt[k])
+    assert abs(sim.particles.entropy[k] / expect - 1) < 1e-12
+    assert abs(dt - b.dt_max) > 0.1 * b.dt_max      # the step was cut
