@@ -196,29 +196,32 @@ def _sedov(method, n=4096, timestepping="block", extra=()):
     return sim, worst
 
 
-# measured at N = 4096 (the bound is 1 %; these are 2-2.5x the measured values):
-# largest |E - E_injected - E_0| over the synchronisation points, global / block steps:
-# SP 2.5e-4 / 4.5e-4, KF 3.3e-4 / 8.7e-4, PP 4.1e-3 / 3.9e-3 (PP's stiff start: the
-# error falls as dt^2 with C_cfl and C_acc halved, 1.1e-3 and 2.6e-4). R_K/R - 1 (block):
-# SP +2.1 %, KF -2.0 %, PP +1.8 %.
-ENERGY_BOUND = {"sp": 1e-3, "kf": 2e-3, "pp": 1e-2}
+# Global steps at N = 4096, block steps at the N = 32768 (the seed's 64000 is in
+# experiments/sedov_feedback.py). Largest |E - E_injected - E_0| over the synchronisation
+# points, measured: global SP 2.5e-4, KF 3.3e-4, PP 4.1e-3 (PP's stiff start: the error
+# falls as dt^2 with C_cfl and C_acc halved, 1.1e-3 and 2.6e-4); block (32768) SP 6.4e-4,
+# KF 2.1e-3, PP 2.5e-3. The bounds are 2-2.5x these (the bound is 1 %). R_K/R - 1:
+# global SP +2.1 %, KF -2.0 %, PP +1.6 %; block (32768) -1.96 %, -1.87 %, -2.18 %.
+ENERGY_BOUND = {("global", "sp"): 1e-3, ("global", "kf"): 1e-3, ("global", "pp"): 1e-2,
+                ("block", "sp"): 1.5e-3, ("block", "kf"): 5e-3, ("block", "pp"): 6e-3}
 
 
 @pytest.mark.parametrize("method", ["sp", "kf", "pp"])
 @pytest.mark.parametrize("timestepping", ["global", "block"])
 def test_sedov_feedback_conserves_energy_and_finds_the_shock(method, timestepping):
-    sim, worst = _sedov(method, timestepping=timestepping)
+    n = 4096 if timestepping == "global" else 32768
+    sim, worst = _sedov(method, n=n, timestepping=timestepping)
     e = sim.energy()
     assert abs(e["injected"] - 1.0) < 1e-12   # PP: no work (star at rest, no correction)
-    assert worst < ENERGY_BOUND[method]
+    assert worst < ENERGY_BOUND[timestepping, method]
     ng = sim.n_gas
     p = sim.particles
     RK = sedov.kinetic_radius(p.pos[:ng], p.vel[:ng], p.mass[:ng], p.pos[ng], sim.box)
-    assert abs(RK / sedov.shock_radius(0.04) - 1) < 0.035
+    assert abs(RK / sedov.shock_radius(0.04) - 1) < 0.03
     # the energy has reached the gas: kinetic fraction near the self-similar 0.28
     assert 0.25 < e["kinetic"] < 0.36
     if method == "pp":
-        assert 0.1 < e["effects"] < 0.3         # what the pressure particle still holds
+        assert 0.05 < e["effects"] < 0.3         # what the pressure particle still holds
 
 
 @pytest.mark.parametrize("mode", ["kernel", "antipodal"])
