@@ -359,7 +359,6 @@ def barycentric(P, S, q, x, out):
 def _cospherical_flags(P, S, nbr, cen, r2, flat, rtol, atol):
     """flags[s, k]: non-flat s and its non-flat neighbour t = nbr[s, k] (t > s) share a sphere."""
     M, D1 = S.shape
-    D = D1 - 1
     out = np.zeros((M, D1), dtype=np.bool_)
     for s in prange(M):
         if flat[s]:

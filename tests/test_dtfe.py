@@ -90,7 +90,6 @@ def test_volume_identity_and_mass_integral():
     m = 0.2 + rng.random(len(x))
     tess = dtfe.Tessellation(x, box=1.0)
     rho = tess.density(m)
-    D = 3
     # eq. 7.4: m_i / rho_i = W_i / (D+1), and the W_i tile the box D+1 times
     assert abs((m / rho).sum() - 1.0) < 1e-12
     # integral of the linear interpolant of rho = sum_s V_s <rho>_s = sum_i rho_i W_i/(D+1)
