@@ -1,13 +1,16 @@
 """Feedback hard cases (issue 13): a star's supernova energy in cold dense gas, by each
 method, and a young cluster of a hundred overlapping pressure particles.
 
-The shipped scene ``feedback-cold-cloud``: a periodic 100 pc glass of n_H = 100 cm^-3 at
-50 K (3.4e6 Msun, N = 1e4 particles of 345 Msun) with model D cooling and one 1e4 Msun star
-at the centre born at t = 0, whose eps_sn n_sn E_sn m_* = 9e51 erg enter at a constant rate
-over 30 Myr (eq. 3.16), block time steps, dt_min = 1 yr. Cases:
+The shipped scene ``feedback-cold-cloud``: a periodic 180 pc glass of n_H = 100 cm^-3 at
+50 K (2.0e7 Msun, N = 1e4 particles of 2000 Msun: the seed's ch. 4 dwarf resolution) with
+model D cooling and one 500 Msun star (a new star of that dwarf) at the centre born at t = 0,
+whose eps_sn n_sn E_sn m_* = 4.5e50 erg enter at a constant rate over 30 Myr (eq. 3.16),
+block time steps, dt_min = 1 yr. Cases:
 
+- ``none``: the same without feedback energy (eps_sn = 0), the baseline: the cold gas cools
+  too (50 K -> ~20 K), and "kept" compares the others with it;
 - ``sp``, ``kf``, ``pp``: the one star with each method;
-- ``cluster``: PP with the same stellar mass as 100 stars of 100 Msun uniform in a sphere of
+- ``cluster``: PP with the same stellar mass as 100 stars of 5 Msun uniform in a sphere of
   5 pc radius (a hundred overlapping pressure particles).
 
 Each case is an ordinary run folder (``--out``/<case>, snapshots every Myr), resumed where it
@@ -32,9 +35,9 @@ from hydro import scene as S
 from hydro.run import Runner
 from hydro.units import MYR
 
-CASES = {"sp": ["effects.feedback.method=sp"], "kf": ["effects.feedback.method=kf"],
+CASES = {"none": ["effects.feedback.eps_sn=0"], "sp": ["effects.feedback.method=sp"], "kf": ["effects.feedback.method=kf"],
          "pp": ["effects.feedback.method=pp"],
-         "cluster": ["effects.feedback.method=pp", "ic.stars=100", "ic.star_mass='100 Msun'",
+         "cluster": ["effects.feedback.method=pp", "ic.stars=100", "ic.star_mass='5 Msun'",
                      "ic.star_radius='5 pc'"]}
 
 
@@ -65,13 +68,15 @@ def run_case(case, n, t_end, out: Path) -> dict:
     d_thermal = (e["thermal"] - start["energy0"]["thermal"]) * erg
     held = e["effects"] * erg
     c0 = start["energy0"]["total"] - start["energy0"]["injected"]
-    balance = (e["total"] - e["injected"] - c0) / fb.injected
+    # total - injected (feedback and radiated) against its start, over the feedback energy
+    # (over the total energy for the baseline without feedback)
+    balance = (e["total"] - e["injected"] - c0) / (fb.injected or abs(c0))
     return {"case": case, "n": n, "t_myr": sim.t * sim.units.time / MYR,
             "injected_erg": injected, "radiated_erg": radiated, "kinetic_erg": kinetic,
-            "thermal_change_erg": d_thermal, "held_by_pp_erg": held,
-            "kept_fraction": (kinetic + d_thermal + held) / injected,
-            "kinetic_fraction": kinetic / injected,
-            "energy_balance_error": balance, "steps": sim.step_count,
+            "thermal_change_erg": d_thermal, "thermal_erg": e["thermal"] * erg,
+            "held_by_pp_erg": held,
+            "energy_balance_error": balance,
+            "steps": sim.step_count,
             "updates": int(sim.blocks.updates) if sim.blocks is not None else None,
             "wall_s_this_session": time.time() - wall}
 
@@ -96,6 +101,13 @@ def main():
             continue
         print(json.dumps(row), flush=True)
         rows[case] = row
+        base = rows.get("none")
+        for r in rows.values():
+            if base is not None and r["case"] != "none":
+                # what the gas keeps of the injected energy, against the run without it
+                r["kept_fraction"] = (r["kinetic_erg"] + r["thermal_erg"] + r["held_by_pp_erg"]
+                                      - base["kinetic_erg"] - base["thermal_erg"]) / r["injected_erg"]
+                r["kinetic_fraction"] = (r["kinetic_erg"] - base["kinetic_erg"]) / r["injected_erg"]
         path.write_text(json.dumps(rows, indent=1))
     print(f"wrote {path}")
 

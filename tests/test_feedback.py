@@ -242,8 +242,8 @@ def test_pp_without_correction_gives_the_gas_momentum():
 
 
 def test_budget_of_the_continuous_schedule():
-    """eq. 3.16: a star of 1e4 Msun has given eps_sn n_sn E_sn m_* (t - t_lag)/(dt_sn - t_lag)
-    in code units at each age, 9e51 erg after dt_sn, nothing before the lag."""
+    """eq. 3.16: a star of 500 Msun has given eps_sn n_sn E_sn m_* (t - t_lag)/(dt_sn - t_lag)
+    in code units at each age, 4.5e50 erg after dt_sn, nothing before the lag."""
     from hydro.units import MYR
     r = S.load("feedback-cold-cloud", ["ic.n=1000", "effects.feedback.t_lag='3 Myr'"])
     sim, _ = S.build(r)
@@ -253,7 +253,7 @@ def test_budget_of_the_continuous_schedule():
     for age, frac in ((1.0, 0.0), (3.0, 0.0), (16.5, 0.5), (30.0, 1.0), (45.0, 1.0)):
         sim.t = age * MYR / sim.units.time
         got = fb.due(sim, s)[0] * erg
-        assert abs(got - 0.1 * 0.009 * 1e51 * 1e4 * frac) <= 1e-12 * 9e51, age
+        assert abs(got - 0.1 * 0.009 * 1e51 * 500 * frac) <= 1e-12 * 4.5e50, age
 
 
 def test_pressure_particles_in_snapshots_and_restart_bit_for_bit(tmp_path):
@@ -287,20 +287,20 @@ def test_pressure_particles_in_snapshots_and_restart_bit_for_bit(tmp_path):
 
 @pytest.mark.parametrize("method", ["sp", "kf", "pp"])
 def test_feedback_in_cold_dense_gas_is_stable(method):
-    """The hard case (feedback-cold-cloud: a 1e4 Msun star in n_H = 100 cm^-3 gas at 50 K,
-    model D cooling) at N = 2000 for 1 Myr with block steps: no NaN, negative entropy or
-    step below dt_min, and total - injected - radiated conserved."""
+    """The hard case (feedback-cold-cloud: a 500 Msun star in n_H = 100 cm^-3 gas at 50 K,
+    model D cooling) at N = 2000 for 3 Myr with block steps: no NaN, negative entropy or
+    step below dt_min, and total - injected - radiated conserved (measured: SP 1e-6, KF
+    2.8e-3, PP 4.3e-3 of the injected energy)."""
     r = S.load("feedback-cold-cloud", ["ic.n=2000", f"effects.feedback.method={method}"])
     sim, _ = S.build(r)
     e = sim.energy()
     c0 = e["total"] - e["injected"]
-    t_end = 1.0 / 977.8
-    while sim.t < t_end * (1 - 1e-9):
-        sim.step()
+    from hydro.units import MYR
+    sim.run(3.0 * MYR / sim.units.time)
     e = sim.energy()
     fb = next(x for x in sim.effects if x.name == "feedback")
-    assert fb.injected > 0
-    assert abs(e["total"] - e["injected"] - c0) < 0.05 * fb.injected
+    assert abs(fb.injected * sim.units.energy / 4.5e49 - 1) < 1e-12      # 3 of 30 Myr
+    assert abs(e["total"] - e["injected"] - c0) < 0.015 * fb.injected
 
 
 def test_summary_of_a_feedback_blast(tmp_path):
