@@ -88,7 +88,9 @@ class PointTree:
         self.box = validate.as_box(box, self.x.shape[1])
         if self.box is not None:
             validate.check_inside_box(self.x, self.box)
-        self.tree = cKDTree(self.x, boxsize=self.box)
+        # unbalanced, uncompacted: twice as fast to build (30 against 59 ms at 1e5 points),
+        # queries as fast; the tree is rebuilt at every time it is needed
+        self.tree = cKDTree(self.x, boxsize=self.box, balanced_tree=False, compact_nodes=False)
 
     @property
     def n(self) -> int:
