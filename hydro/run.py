@@ -284,7 +284,7 @@ class Runner:
         state = {"RunId": self.run_id, "Step": sim.step_count, "RNG": sim.rng.bit_generator.state,
                  "SnapshotIndex": self.snap_index, "NextSnapshot": self.next_snap,
                  "Effects": effects_state, "Simulation": sim.describe(),
-                 "Timing": sim.timing}
+                 "Timing": sim.timing, "EffectTiming": sim.effect_timing}
         fields = {"Acceleration": sim.acc, "TimestepCap": sim._dt_cap}
         if sim.blocks is not None:
             state["Blocks"] = sim.blocks.state()
@@ -463,7 +463,8 @@ class Runner:
             if sim.t >= self.t_end * (1 - 1e-12):
                 self._final_snapshot()
             self._log(f"done: t = {_fmt_time(sim.t, sim.units)} in {sim.step_count} steps; "
-                      f"timing {json.dumps({k: round(v, 2) for k, v in sim.timing.items()})}")
+                      f"timing {json.dumps({k: round(v, 2) for k, v in sim.timing.items()})}, "
+                      f"effects {json.dumps({k: round(v, 2) for k, v in sim.effect_timing.items()})}")
             return 0
         finally:
             for s, h in old.items():

@@ -141,6 +141,9 @@ class Simulation:
         self.timing = {"density": 0.0, "neighbours": 0.0, "jacobian": 0.0, "forces": 0.0,
                        "effects": 0.0, "integrate": 0.0}
         self._hooks = {h: [e for e in self.effects if e.implements(h)] for h in Effect.HOOKS}
+        # wall time of each effect's accelerations, sources, events and timestep hooks [s]
+        # (their sum is part of timing["effects"] and of the time steps' cost)
+        self.effect_timing = {}
         if u_initial is not None:
             ng = particles.n_gas
             u = np.broadcast_to(np.asarray(u_initial, dtype=np.float64), (ng,))
@@ -210,11 +213,19 @@ class Simulation:
         self.timing["forces"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         for e in self._hooks["accelerations"]:
-            extra = e.accelerations(self)
+            extra = self._timed(e, e.accelerations)
             if extra is not None:
                 acc = acc + extra
         self.timing["effects"] += time.perf_counter() - t0
         self.acc = acc
+
+    def _timed(self, e, hook, *args):
+        """Call an effect's hook, adding its wall time to effect_timing[e.name]."""
+        t0 = time.perf_counter()
+        out = hook(self, *args)
+        self.effect_timing[e.name] = self.effect_timing.get(e.name, 0.0) + \
+            time.perf_counter() - t0
+        return out
 
     def compute(self):
         """Density and forces at the current state (done automatically before the first step)."""
@@ -237,7 +248,7 @@ class Simulation:
             dt[:ng] = np.minimum(dt[:ng], np.minimum(self.courant * h / self.forces.vsig,
                                                      self.acc_factor * np.sqrt(h / amag)))
         for e in self._hooks["timestep"]:
-            dt = np.minimum(dt, e.timestep(self))
+            dt = np.minimum(dt, self._timed(e, e.timestep))
         return np.minimum(dt, self._dt_cap)
 
     def limit_steps(self, idx, dt):
@@ -327,7 +338,8 @@ class Simulation:
             g, gs = self.active_gas, slice(0, self.active_gas.size)
             p.entropy[g] += 0.5 * (dt_step[gs] - dt_open[gs]) * self.forces.dAdt[g]
         for e in self._hooks["sources"]:
-            e.sources(self, self.active_dt if blocks is None else dt_step[:self.active_gas.size])
+            self._timed(e, e.sources, self.active_dt if blocks is None else
+                        dt_step[:self.active_gas.size])
         self.timing["effects"] += time.perf_counter() - t0
         if blocks is None:
             self._forces(vel_pred=p.vel + 0.5 * dt * a_old,
@@ -375,7 +387,7 @@ class Simulation:
         self.timing["integrate"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         for e in self._hooks["events"]:
-            e.events(self)
+            self._timed(e, e.events)
         self.timing["effects"] += time.perf_counter() - t0
         self._check_state()
         return dt
