@@ -1,4 +1,5 @@
-"""Initial conditions: glass (cached on disk), lattices, and the standard test set-ups.
+"""Basic initial conditions: glass (cached on disk), lattices, and the standard test set-ups
+(re-exported by hydro.ic; galaxies are in hydro.ic.galaxy).
 
 Glass (seed ch. 3.4, 7.3; White 1996): a Poisson set in a periodic box relaxed until its SPH
 density is uniform to about 1 %. We evolve the Poisson set with the hydro core itself (SPH
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .particles import Particles
+from ..particles import Particles
 
 GLASS_VERSION = 1
 
@@ -38,7 +39,7 @@ def lattice(n_side, box=1.0, ndim=3) -> np.ndarray:
 
 
 def _relax(n, ndim, seed, target, max_steps, verbose, estimator="sph"):
-    from .simulation import Simulation
+    from ..simulation import Simulation
     rng = np.random.default_rng(seed)
     x = rng.random((n, ndim))
     if estimator == "dtfe":          # start from the SPH glass: far fewer DTFE steps
@@ -128,7 +129,7 @@ def sod_tube(n_cube_left=512, length=2.0, width=0.125, gamma=5.0 / 3.0, seed=0,
     vx = np.where(is_left, left[1], right[1])
     vel = np.zeros_like(pos)
     vel[:, 0] = vx
-    from .thermo import entropy_from_pressure
+    from ..thermo import entropy_from_pressure
     box = np.array([length, width, width])
     return Particles(np.mod(pos, box), vel, m, entropy_from_pressure(P, rho, gamma)), box
 
@@ -150,7 +151,7 @@ def sedov_blast(n, energy=1.0, density=1.0, box=1.0, gamma=5.0 / 3.0, seed=0, t_
     hot = np.argsort(d)[:n_inject]
     u = np.full(n, t_min)
     u[hot] = energy / (m * n_inject)
-    from .thermo import entropy_from_energy
+    from ..thermo import entropy_from_energy
     A = entropy_from_energy(u, density, gamma)   # glass: rho ~ density to 1 %
     return Particles(pos, 0.0, m, A), b
 
@@ -248,8 +249,8 @@ def plummer_sphere(n, mass=1.0, a=1.0, G=1.0, seed=0, r_max=None, kind=None):
     Wielen 1974), isotropic directions; shifted to the centre-of-mass frame. Units: those of
     mass, a and G.
     """
-    from .gravity import Plummer
-    from .particles import DARK
+    from ..gravity import Plummer
+    from ..particles import DARK
     rng = np.random.default_rng(seed)
     r_max = 20.0 * a if r_max is None else r_max
     # positions from the potential's own sampler, drawing from the same generator
@@ -280,7 +281,7 @@ def star_cluster(n, centre, radius=0.0, seed=0) -> np.ndarray:
 def add_stars(gas: Particles, pos, mass, birth_time) -> Particles:
     """``gas`` with star particles at ``pos`` appended (ids after the gas', at rest, field
     BirthTime: NaN for the gas, ``birth_time`` for the stars)."""
-    from .particles import STAR
+    from ..particles import STAR
     n, k = gas.n, len(pos)
     fields = {name: np.concatenate([v, np.zeros((k,) + v.shape[1:], v.dtype)])
               for name, v in gas.fields.items()}
