@@ -222,19 +222,23 @@ class Halo(Effect):
                                                      missing else "") +
                              (f"; {', '.join(extra)} belong to other profiles" if extra else ""))
 
-    def setup(self, sim):
+    @staticmethod
+    def make_potential(q: dict, G: float):
+        """The hydro.gravity potential of halo parameters ``q`` (this effect's keys, numbers
+        in code units) with gravitational constant G."""
         from .. import gravity
-        q = self.params
-        G = sim.units.G
         prof = q["profile"]
         if prof == "nfw":
-            self.potential = gravity.NFW(q["rho_s"], q["r_s"], G=G)
-        elif prof == "cored-gaussian":
-            self.potential = gravity.CoredGaussian(q["rho0"], q["r_core"], q["r_cut"], G=G)
-        elif prof == "plummer":
-            self.potential = gravity.Plummer(q["mass"], q["a"], G=G)
-        else:
-            self.potential = gravity.Hernquist(q["mass"], q["a"], G=G)
+            return gravity.NFW(q["rho_s"], q["r_s"], G=G)
+        if prof == "cored-gaussian":
+            return gravity.CoredGaussian(q["rho0"], q["r_core"], q["r_cut"], G=G)
+        if prof == "plummer":
+            return gravity.Plummer(q["mass"], q["a"], G=G)
+        return gravity.Hernquist(q["mass"], q["a"], G=G)
+
+    def setup(self, sim):
+        q = self.params
+        self.potential = self.make_potential(q, sim.units.G)
         c = np.asarray(q["centre"], dtype=float)
         self.centre = np.broadcast_to(c, (sim.particles.ndim,)).copy()
 
