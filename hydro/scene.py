@@ -43,7 +43,7 @@ SECTIONS = {
                                "'code' = kpc, Msun, km/s; 'none' = dimensionless")},
     "ic": {"kind": Key("choice", "glass", "initial condition",
                        choices=("glass", "sedov", "sod", "evrard", "uniform-sphere",
-                                "plummer")),
+                                "plummer", "galaxy")),
            "n": Key("int", 4096, "number of gas particles", lo=4),
            "seed": non_negative("int", 0, "random seed of the initial condition")},
     "hydro": {"estimator": choice(("sph", "dtfe"), "sph", "density estimator"),
@@ -133,6 +133,51 @@ IC_KEYS = {
                 "r_max": positive("quantity:length", None, "truncation radius (default 20 a)",
                                   optional=True),
                 "particle_kind": choice(("dark", "star"), "dark", "kind of the particles")},
+    "galaxy": {   # hydro.ic.galaxy (seed ch. 2.6, 3.5, 4, 5); n = gas particles (0: none)
+        "n_star": Key("int", 20000, "number of star particles of the initial disk", lo=1),
+        "star_mass": positive("quantity:mass", 1.5e8, "stellar disk mass (kept exactly; "
+                              "Sigma_0 = M / (2 pi R_d^2 f(R_max/R_d)), eq. 4.2) [mass]"),
+        "star_scale_length": positive("quantity:length", 0.5, "stellar scale length R_d "
+                                      "[length]"),
+        "star_scale_height": positive("quantity:length", 0.2, "stellar sech^2 scale height "
+                                      "h_z [length]"),
+        "star_r_max": positive("quantity:length", None, "stellar disk truncation (default "
+                               "5 R_d) [length]", optional=True),
+        "toomre_q": positive("float", 1.5, "Toomre Q = sigma_R kappa / (3.36 G Sigma_*) of "
+                             "the stars at q_radius (sigma_R^2 ~ Sigma_*)"),
+        "q_radius": positive("quantity:length", None, "radius where Q is set (default "
+                             "2.4 R_d) [length]", optional=True),
+        "star_ages": choice(("uniform", "exponential"), "uniform", "initial stellar ages: "
+                            "uniform over star_age_max (ch. 3; the dwarfs) or SFR ~ "
+                            "exp(-t/star_sfr_timescale) over star_age_max (ch. 2)"),
+        "star_age_max": positive("quantity:time", "12 Gyr", "age of the oldest initial "
+                                 "stars [time]"),
+        "star_sfr_timescale": positive("quantity:time", "5.2 Gyr", "e-folding time of the "
+                                       "'exponential' ages (ch. 2: 5.2 Gyr) [time]"),
+        "gas_mass": positive("quantity:mass", 2e8, "gas disk mass (kept exactly: Sigma_g "
+                             "follows) [mass]"),
+        "gas_scale_length": positive("quantity:length", 0.75, "R_g of Sigma_g/(1 + R/R_g) "
+                                     "(eq. 4.1) [length]"),
+        "gas_r_trunc": positive("quantity:length", 6.0, "gas truncation radius, or R_t of the "
+                                "taper (eq. 5.5) [length]"),
+        "gas_taper_width": non_negative("quantity:length", 0.0, "dR_t of the Fermi taper "
+                                        "(eq. 5.5; 0: a sharp truncation) [length]"),
+        "gas_height_centre": positive("quantity:length", 0.1, "initial gas thickness at R = 0 "
+                                      "(ch. 4: 100 pc) [length]"),
+        "gas_height_outer": positive("quantity:length", 1.0, "initial gas thickness at "
+                                     "gas_height_radius (ch. 4: 1 kpc) [length]"),
+        "gas_height_radius": positive("quantity:length", 6.0, "radius of gas_height_outer "
+                                      "(ch. 4: 6 kpc; quadratic in R between) [length]"),
+        "gas_dispersion": non_negative("quantity:velocity", 0.0, "isotropic gas velocity "
+                                       "dispersion (ch. 5: >= 10 km/s) [velocity]"),
+        "gas_temperature": positive("quantity:temperature", 1e4, "gas temperature at t = 0 "
+                                    "[K]"),
+        "settle_time": non_negative("quantity:time", "200 Myr", "isothermal settling of the "
+                                    "gas before t = 0 (ch. 4; 0: none) [time]"),
+        "settle_temperature": positive("quantity:temperature", 1e4, "temperature of the "
+                                       "settling (ch. 4: 1e4 K) [K]"),
+        "settle_dt_max": positive("quantity:time", "1 Myr", "top block step of the settling "
+                                  "[time]")},
     "sedov": {"energy": positive("quantity:energy", 1.0, "blast energy [energy]"),
               "density": positive("quantity:density", 1.0, "background density"),
               "n_inject": Key("int", None, "particles that receive the energy (default 1 for "
@@ -329,7 +374,9 @@ def _check_together(r: dict, source, overridden) -> None:
     if ic["kind"] == "sedov" and ic["n_inject"] is not None and ic["n_inject"] > ic["n"]:
         raise InputError(f"{w('ic', 'n_inject')} = {ic['n_inject']}: more than the "
                          f"{ic['n']} particles; choose n_inject <= ic.n")
-    if hyd["estimator"] == "sph" and hyd["n_neighbours"] >= ic["n"]:
+    if ic["kind"] == "galaxy":
+        _check_galaxy(r, q, w, source)
+    elif hyd["estimator"] == "sph" and hyd["n_neighbours"] >= ic["n"]:
         raise InputError(f"{w('hydro', 'n_neighbours')} = {show(r['hydro']['n_neighbours'])}: "
                          f"not fewer than the {ic['n']} particles; lower it or raise ic.n")
     if hyd["dt_min"] >= q["run"]["t_end"]:
@@ -375,6 +422,53 @@ def _check_together(r: dict, source, overridden) -> None:
                              "density")
     for name, params in r["effects"].items():
         REGISTRY[name].check_scene(params, r, lambda k, n=name: w("effects", n, k))
+
+
+def _check_galaxy(r, q, w, source) -> None:
+    """Checks of a galaxy scene (hydro.ic.galaxy) between its keys and effects."""
+    ic, eff = q["ic"], r["effects"]
+    if r["units"]["system"] != "code":
+        raise InputError(f"{w('units', 'system')} = {show(r['units']['system'])}: a galaxy "
+                         "needs physical units; set [units] system = 'code' (kpc, Msun, km/s)")
+    if q["domain"]["periodic"]:
+        raise InputError(f"{w('domain', 'periodic')} = true: a galaxy needs an open domain; "
+                         "set domain.periodic = false")
+    if "halo" not in eff:
+        raise InputError(f"{source}: [ic] kind = 'galaxy' needs a static halo; add "
+                         "[effects.halo] (e.g. profile = 'cored-gaussian')")
+    if "gravity" not in eff or eff["gravity"].get("softening_star") is None:
+        raise InputError(f"{source}: [ic] kind = 'galaxy' needs self-gravity with a star "
+                         "softening; add [effects.gravity] softening_star = '30 pc'")
+    if r["hydro"]["estimator"] != "sph" and ic["n"] > 0 and ic["settle_time"] > 0:
+        raise InputError(f"{w('ic', 'settle_time')} = {show(r['ic']['settle_time'])}: the "
+                         "settling runs with SPH; set hydro.estimator = 'sph' or settle_time = 0")
+    if 0 < ic["n"] <= q["hydro"]["n_neighbours"]:
+        raise InputError(f"{w('hydro', 'n_neighbours')} = {show(r['hydro']['n_neighbours'])}: "
+                         f"not fewer than the {ic['n']} gas particles; lower it or raise ic.n")
+    rd = ic["star_scale_length"]
+    rmax = ic["star_r_max"] if ic["star_r_max"] is not None else 5 * rd
+    if rmax <= rd:
+        raise InputError(f"{w('ic', 'star_r_max')} = {show(r['ic']['star_r_max'])}: the "
+                         "stellar disk must extend beyond its scale length; raise it")
+    if ic["gas_taper_width"] >= ic["gas_r_trunc"]:
+        raise InputError(f"{w('ic', 'gas_taper_width')} = {show(r['ic']['gas_taper_width'])}:"
+                         f" not below gas_r_trunc = {show(r['ic']['gas_r_trunc'])}; a taper "
+                         "much narrower than the disk is meant (ch. 5: 0.25 kpc at 3-6 kpc)")
+    if ic["star_ages"] == "uniform" and r["ic"]["star_sfr_timescale"] != \
+            IC_KEYS["galaxy"]["star_sfr_timescale"].default:
+        raise InputError(f"{w('ic', 'star_sfr_timescale')} = "
+                         f"{show(r['ic']['star_sfr_timescale'])} has no meaning with star_ages "
+                         "= 'uniform'; remove it or set star_ages = 'exponential'")
+    if ic["settle_time"] > 0:
+        k = ic["settle_time"] / ic["settle_dt_max"]
+        if abs(k - round(k)) > 1e-9 * max(k, 1.0) or round(k) < 1:
+            raise InputError(f"{w('ic', 'settle_dt_max')} = {show(r['ic']['settle_dt_max'])}: "
+                             f"must divide settle_time = {show(r['ic']['settle_time'])}; "
+                             "choose settle_time / 2^k")
+    for name in ("star_formation", "feedback"):
+        if name in eff and "isothermal" in eff:
+            raise InputError(f"{source}: [effects.isothermal] with [effects.{name}]: the "
+                             "isothermal effect is for the settling; remove one")
 
 
 def block_dt_max(q) -> float:
@@ -465,6 +559,49 @@ def _specific_energy(T, rho, n_H, q, system) -> float:
     return system.from_cgs(u_cgs, "specific_energy")
 
 
+GALAXY_IC_KEYS = {"n": "n_gas", "seed": "seed"}
+
+
+def _galaxy(q, system):
+    """(Particles, u_initial) of a galaxy scene: hydro.ic.galaxy.build in the scene's halo,
+    with its gravity and SPH settings for the settling. The gas starts at gas_temperature with
+    mu from the cooling model's ionisation balance at each particle's density (solar neutral
+    gas without one). With continuous feedback, each initial star's FeedbackEnergy is preset
+    to what it released before t = 0 (hydro.stars.feedback.released at its age), so the
+    old population does not give its whole supernova budget at the first step."""
+    from .ic import galaxy as GAL
+    from .particles import STAR
+    icq = q["ic"]
+    params = {GALAXY_IC_KEYS.get(k, k): v for k, v in icq.items()
+              if k in IC_KEYS["galaxy"] or k in GALAXY_IC_KEYS}
+    hyd = {k: q["hydro"][k] for k in GAL.SETTLE_HYDRO}
+    particles, info = GAL.build(params, q["effects"]["halo"], q["effects"]["gravity"], hyd)
+    ng = particles.n_gas
+    u0 = None
+    if ng:
+        T = icq["gas_temperature"]
+        c = q["effects"].get("cooling")
+        if c and c.get("model", "D") != "none":
+            model = thermal_model(q)
+            n_H = model.hydrogen_density(system.to_cgs(info["rho_gas"], "density"))
+            u0 = system.from_cgs(np.asarray(model.specific_energy(n_H, T), float),
+                                 "specific_energy")
+        else:
+            u0 = np.full(ng, _specific_energy(T, 1.0, 1.0, {"effects": {}}, system))
+    fb = q["effects"].get("feedback")
+    if fb and fb["schedule"] == "continuous":
+        from .stars import feedback as FB
+        from .units import MSUN, MYR
+        s = particles.kind == STAR
+        age_myr = -particles.fields["BirthTime"][s] * system.time / MYR
+        dt_sn = fb["dt_sn"] * system.time / MYR if fb["dt_sn"] is not None else FB.DT_SN
+        e = FB.released(particles.mass[s] * system.mass / MSUN, age_myr, eps_sn=fb["eps_sn"],
+                        dt_sn=dt_sn, t_lag=fb["t_lag"] * system.time / MYR, n_sn=fb["n_sn"])
+        particles.fields["FeedbackEnergy"] = np.zeros(particles.n)
+        particles.fields["FeedbackEnergy"][s] = e / system.energy
+    return particles, u0
+
+
 def build(resolved: dict):
     """A ready-to-run hydro.Simulation for a resolved scene.
 
@@ -528,6 +665,8 @@ def build(resolved: dict):
         particles, box = IC.plummer_sphere(icq["n"], icq["mass"], icq["a"], system.G,
                                            icq["seed"], icq["r_max"],
                                            DARK if icq["particle_kind"] == "dark" else STAR)
+    elif kind == "galaxy":
+        particles, u0 = _galaxy(q, system)
     else:  # pragma: no cover - resolve() refuses unknown kinds
         raise ValueError(kind)
     rho_floor, _ = _mass_density(h["rho_floor"], q, system)

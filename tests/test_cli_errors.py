@@ -17,10 +17,11 @@ SCENE_OF_SECTION = {"scene": "two-phase-box-small", "domain": "two-phase-box-sma
                     "units": "two-phase-box-small", "ic": "two-phase-box-small",
                     "hydro": "two-phase-box-small", "run": "two-phase-box-small"}
 SCENE_OF_KIND = {"glass": "two-phase-box-small", "sod": "sod", "sedov": "sedov",
-                 "evrard": "evrard", "uniform-sphere": "sf-cloud", "plummer": "plummer"}
+                 "evrard": "evrard", "uniform-sphere": "sf-cloud", "plummer": "plummer",
+                 "galaxy": "dwarf-small"}
 WRONG_UNIT = {"time": "'1 kpc'", "length": "'1 Myr'", "temperature": "'1 kpc'",
               "density": "'1 K'", "energy": "'1 K'", "pressure": "'1 K'",
-              "specific_energy": "'1 K'", "mass": "'1 kpc'"}
+              "specific_energy": "'1 K'", "mass": "'1 kpc'", "velocity": "'1 K'"}
 
 
 def bad_values(key) -> list[str]:

@@ -20,11 +20,12 @@ substitution the issue allows for the Kuijken & Dubinski (1995) distribution fun
 seed [L600]:
 
 - vertical: sigma_z^2(R, z) = (1/rho_*) int_z^inf rho_* g_z dz' (vertical Jeans equation at
-  fixed R) with g_z = 2 pi G Sigma_*(R) tanh(z/h_z) (the isothermal sheet) + the gas sheet
-  2 pi G Sigma_g(R) tanh(z/h_g(R)) + the halo's G M(r) z / r^3. The stellar term alone gives
-  Hernquist's sigma_z^2 = pi G Sigma_*(R) h_z exactly (independent of z); the gas and halo
-  terms add what the dwarfs' halos contribute (their halo density exceeds the disk's mid-plane
-  density beyond R ~ 1.5 kpc). Integrated in t = tanh(z'/h_z) by 16-point Gauss-Legendre.
+  fixed R), g_z the total vertical pull (halo + both disks, from the field grid below). For an
+  isolated self-gravitating sheet this is Hernquist's sigma_z^2 = pi G Sigma_*(R) h_z (the
+  issue's formula); in the seed's thick dwarf disks (h_z/R_d = 0.4) the sheet formula
+  overestimates the pull near the centre (measured: sigma_z fell by 30 % and the central
+  surface density by 20 % in 100 Myr of a star-only run) and ignores the halo, whose density
+  exceeds the disk's mid-plane density beyond R ~ 1.5 kpc; the grid field has neither fault.
 - radial: sigma_R^2 = sigma_R0^2 exp(-R/R_d) (sigma_R^2 proportional to Sigma_*), normalised to
   Toomre's Q = sigma_R kappa / (3.36 G Sigma_*) = ``toomre_q`` at R = ``q_radius``.
 - azimuthal: sigma_phi^2 = sigma_R^2 kappa^2 / (4 Omega^2) (epicyclic approximation), mean
@@ -34,8 +35,9 @@ seed [L600]:
 
 v_c, Omega and kappa are those of the TOTAL potential: Omega^2(R) = -a_R/R in the mid-plane,
 the halo's analytic G M(R)/R^3 plus the disks' from a hydro.gravity.Tree walk (softened as in
-the run) at rings of test points of negligible mass (32 azimuths, averaged), smoothed in R by
-a smoothing spline (scipy make_smoothing_spline, GCV); kappa^2 = 4 Omega^2 + R dOmega^2/dR.
+the run) at test points of negligible mass on an (R, z) grid (16 azimuths, averaged),
+smoothed in R (``Rotation``); kappa^2 = 4 Omega^2 + R dOmega^2/dR in the mid-plane, and each
+particle's v_c^2 = -R a_R at its own height (a thick disk pulls less at |z| ~ h_z).
 
 Gas disk (eqs. 2.26, 3.15, 4.1, 6.33; ch. 5 eq. 5.5 with its Fermi taper)
 
@@ -85,6 +87,10 @@ _MYR = MYR / CODE.time
 
 GALAXY_VERSION = 1
 TOOMRE_STELLAR = 3.36            # Q = sigma_R kappa / (3.36 G Sigma) for a stellar disk
+
+#: SPH settings of the settling run (the scene's [hydro] values where it has them)
+SETTLE_HYDRO = {"n_neighbours": 50.0, "alpha": 0.5, "beta": 1.0, "eta": 0.1, "courant": 0.3,
+                "acc_factor": 0.25}
 
 #: parameters of ``build`` with their defaults (code units); None = required or derived
 DEFAULTS = {
@@ -187,8 +193,9 @@ class Rotation:
     """The total (halo + particles) gravitational field on a grid in (R, |z|), azimuthally
     averaged: the halo's analytic acceleration plus the particles' from a hydro.gravity.Tree
     walk at test points of negligible mass (``n_phi`` azimuths at ``n_r`` x ``n_z`` grid
-    nodes; R_k = R_max (k/n_r)^1.5, z_j = z_max (j/(n_z - 1))^2), each z row of the particles'
-    a_R/R and a_z smoothed in R by a smoothing spline (scipy make_smoothing_spline, GCV).
+    nodes; R_k = R_max (k/n_r)^1.5, z_j = z_max (j/(n_z - 1))^2), the particles' a_R/R and
+    a_z smoothed along R (mid-plane row: a smoothing spline, scipy make_smoothing_spline with
+    GCV; the other rows: a 7-node quadratic Savitzky-Golay filter).
 
     - ``omega2(R)``, ``kappa2(R)``: mid-plane Omega^2 = -a_R/R and kappa^2 = 4 Omega^2 +
       R dOmega^2/dR (the halo's part analytic).
@@ -202,6 +209,7 @@ class Rotation:
     def __init__(self, pos, mass, eps, halo, G, r_max, z_max, n_r=64, n_z=64, n_phi=16,
                  theta=0.5):
         from scipy.interpolate import make_smoothing_spline
+        from scipy.signal import savgol_filter
         from .. import gravity
         self.R = r_max * (np.arange(1, n_r + 1) / n_r) ** 1.5
         self.z = z_max * (np.arange(n_z) / (n_z - 1)) ** 2
@@ -219,11 +227,13 @@ class Rotation:
         shape = (n_r, n_z, n_phi)
         om2 = (-(acc[:, 0] * cp + acc[:, 1] * sp) / RR.ravel()).reshape(shape).mean(axis=2)
         gz = (-acc[:, 2]).reshape(shape).mean(axis=2)
-        self._om2_splines = [make_smoothing_spline(self.R, om2[:, j]) for j in range(n_z)]
-        self._d0 = self._om2_splines[0].derivative()
-        om2 = np.column_stack([f(self.R) for f in self._om2_splines])
-        gz = np.column_stack([gz[:, 0] * 0.0] + [make_smoothing_spline(self.R, gz[:, j])(self.R)
-                                                 for j in range(1, n_z)])
+        # mid-plane row (Omega, kappa): smoothing spline; the grid: Savitzky-Golay along R
+        self._om2_0 = make_smoothing_spline(self.R, om2[:, 0])
+        self._d0 = self._om2_0.derivative()
+        om2 = savgol_filter(om2, 7, 2, axis=0)
+        om2[:, 0] = self._om2_0(self.R)
+        gz = savgol_filter(gz, 7, 2, axis=0)
+        gz[:, 0] = 0.0
         r = np.hypot(self.R[:, None], self.z[None, :])
         gh = G * halo.enclosed_mass(r) / r ** 3           # halo: a = -G M(r) x / r^3
         self.omega2_grid = om2 + gh                       # total -a_R / R
@@ -236,7 +246,7 @@ class Rotation:
     def omega2(self, R):
         """Mid-plane Omega^2 = -a_R / R [(km/s/kpc)^2] of halo + particles."""
         R = self._clipR(R)
-        return self.G * self.halo.enclosed_mass(R) / R ** 3 + self._om2_splines[0](R)
+        return self.G * self.halo.enclosed_mass(R) / R ** 3 + self._om2_0(R)
 
     def kappa2(self, R):
         """Mid-plane kappa^2 = 4 Omega^2 + R dOmega^2/dR."""
@@ -390,8 +400,16 @@ def unsettled(params: dict, halo, gravity: dict | None = None, G=None):
 
 def cache_key(params: dict, halo_params: dict, gravity: dict, hydro: dict) -> str:
     """Hash of every parameter that shapes the settled galaxy (with GALAXY_VERSION)."""
-    blob = json.dumps({"v": GALAXY_VERSION, "galaxy": resolved_params(params),
-                       "halo": halo_params, "gravity": gravity, "hydro": hydro},
+    def rounded(v):                # 12 digits: "12 Gyr" and 12 * GYR / CODE.time agree
+        if isinstance(v, float):
+            return float(f"{v:.12g}")
+        if isinstance(v, dict):
+            return {k: rounded(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [rounded(x) for x in v]
+        return v
+    blob = json.dumps(rounded({"v": GALAXY_VERSION, "galaxy": resolved_params(params),
+                               "halo": halo_params, "gravity": gravity, "hydro": hydro}),
                       sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
@@ -408,10 +426,10 @@ def build(params: dict, halo_params: dict, gravity: dict | None = None,
     With settle_time > 0 the settled set is cached (module docstring) and info["cached"] says
     whether it came from the cache; info["settle_wall"] is the settling's wall time [s].
     """
-    from ..effects.gravity import Halo
+    from ..effects.gravity import Gravity, Halo
     p = resolved_params(params)
-    gravity = dict(gravity or {})
-    hydro = dict(hydro or {})
+    gravity = {**Gravity.defaults, **(gravity or {})}
+    hydro = {k: (hydro or {}).get(k, v) for k, v in SETTLE_HYDRO.items()}
     halo_params = {**Halo.defaults, **halo_params}
     halo = Halo.make_potential(halo_params, CODE.G)
     if p["settle_time"] == 0.0 or p["n_gas"] == 0:
@@ -462,8 +480,7 @@ def settle(parts: Particles, p: dict, halo_params: dict, gravity: dict, hydro: d
     from ..forces import Viscosity
     from ..simulation import Simulation
     gkeys = {k: v for k, v in gravity.items() if k in Gravity.defaults}
-    hk = {**{"n_neighbours": 50.0, "alpha": 0.5, "beta": 1.0, "eta": 0.1, "courant": 0.3,
-             "acc_factor": 0.25}, **hydro}
+    hk = {**SETTLE_HYDRO, **hydro}
     eff = [Gravity(**gkeys), Halo(**halo_params),
            Isothermal(temperature=p["settle_temperature"])]
     dt_max = p["settle_dt_max"]
