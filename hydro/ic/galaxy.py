@@ -381,11 +381,9 @@ def unsettled(params: dict, halo, gravity: dict | None = None, G=None):
     vz_all = np.concatenate([vg[:, 2], vz])
     c, s = np.cos(ph), np.sin(ph)
     vel = np.column_stack([vR_all * c - vph_all * s, vR_all * s + vph_all * c, vz_all])
-    for sel in (slice(0, ng), slice(ng, None)):          # each component at rest, centred
-        if pos[sel].size == 0:
-            continue
-        pos[sel] -= pos[sel].mean(axis=0)
-        vel[sel] -= vel[sel].mean(axis=0)
+    for sel in (slice(0, ng), slice(ng, None)):   # each component at rest (positions stay
+        if pos[sel].size:                           # centred on the halo: the sampled centre
+            vel[sel] -= vel[sel].mean(axis=0)       # of mass is off by ~R/sqrt(N) only)
     ages = star_ages(ns, p["star_ages"], p["star_age_max"], p["star_sfr_timescale"], rng)
     birth = np.concatenate([np.full(ng, np.nan), -ages])
     rho_gas = Sg0 * gas_shape(Rgas, Rg, Rt, dRt) / (2.0 * hg) / np.cosh(x) ** 2
