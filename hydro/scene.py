@@ -566,11 +566,9 @@ def _galaxy(q, system):
     """(Particles, u_initial) of a galaxy scene: hydro.ic.galaxy.build in the scene's halo,
     with its gravity and SPH settings for the settling. The gas starts at gas_temperature with
     mu from the cooling model's ionisation balance at each particle's density (solar neutral
-    gas without one). With continuous feedback, each initial star's FeedbackEnergy is preset
-    to what it released before t = 0 (hydro.stars.feedback.released at its age), so the
-    old population does not give its whole supernova budget at the first step."""
+    gas without one). (The initial stars' supernova energy released before t = 0 counts as
+    given: hydro.effects.feedback.)"""
     from .ic import galaxy as GAL
-    from .particles import STAR
     icq = q["ic"]
     params = {GALAXY_IC_KEYS.get(k, k): v for k, v in icq.items()
               if k in IC_KEYS["galaxy"] or k in GALAXY_IC_KEYS}
@@ -588,17 +586,6 @@ def _galaxy(q, system):
                                  "specific_energy")
         else:
             u0 = np.full(ng, _specific_energy(T, 1.0, 1.0, {"effects": {}}, system))
-    fb = q["effects"].get("feedback")
-    if fb and fb["schedule"] == "continuous":
-        from .stars import feedback as FB
-        from .units import MSUN, MYR
-        s = particles.kind == STAR
-        age_myr = -particles.fields["BirthTime"][s] * system.time / MYR
-        dt_sn = fb["dt_sn"] * system.time / MYR if fb["dt_sn"] is not None else FB.DT_SN
-        e = FB.released(particles.mass[s] * system.mass / MSUN, age_myr, eps_sn=fb["eps_sn"],
-                        dt_sn=dt_sn, t_lag=fb["t_lag"] * system.time / MYR, n_sn=fb["n_sn"])
-        particles.fields["FeedbackEnergy"] = np.zeros(particles.n)
-        particles.fields["FeedbackEnergy"][s] = e / system.energy
     return particles, u0
 
 

@@ -347,3 +347,18 @@ def test_woken_particle_keeps_the_entropy_integral():
     expect = A_s[k] + 0.5 * dt * (d_s[k] + sim.forces.dAdt[k])
     assert abs(sim.particles.entropy[k] / expect - 1) < 1e-12
     assert abs(dt - b.dt_max) > 0.1 * b.dt_max      # the step was cut
+
+
+def test_stars_older_than_the_run_count_their_past_energy_as_given():
+    """A 15 Myr old star at t = 0 has given half its budget before the run: the run gives
+    it only the rest (none of it at the start)."""
+    from hydro.units import MYR
+    r = S.load("feedback-cold-cloud", ["ic.n=1000", "ic.star_age='15 Myr'"])
+    sim, _ = S.build(r)
+    fb = next(e for e in sim.effects if e.name == "feedback")
+    s = np.flatnonzero(sim.particles.kind == STAR)
+    erg = sim.units.energy
+    assert fb.injected == 0.0
+    assert abs(sim.particles.fields["FeedbackEnergy"][s[0]] * erg / 2.25e50 - 1) < 1e-12
+    sim.run(1.0 * MYR / sim.units.time)
+    assert abs(fb.injected * erg / (4.5e50 / 30) - 1) < 1e-12

@@ -4,9 +4,10 @@ of hydro.stars.feedback given to the gas by one of three methods.
 Budget. A star of mass m_* and age a (BirthTime; stars without one give nothing) has
 released E(a) = eps_sn n_sn E_sn m_* clip((a - t_lag)/(dt_sn - t_lag), 0, 1) (eq. 3.16,
 ``schedule = "continuous"``, physical units), or, with ``schedule = "instant"``, all of
-``energy`` (default eps_sn n_sn E_sn m_*) at a >= 0: at birth, or at t = 0 for the stars
-of the initial condition (the Sedov test of ch. 3.4). The field FeedbackEnergy holds what
-a star has given so far; at the end of each of its steps it gives E(a) - FeedbackEnergy, so
+``energy`` (default eps_sn n_sn E_sn m_*) at a >= 0: at birth (t = 0 for stars of the
+initial condition born then: the Sedov test of ch. 3.4). Stars born before the run's start
+(a galaxy's old population) count what they released by then as given. The field
+FeedbackEnergy holds what a star has given so far; at the end of each of its steps it gives E(a) - FeedbackEnergy, so
 the total is exact whatever the steps (``star_dt`` caps a young star's step to spread it).
 
 Methods (hydro.stars.feedback for the formulae):
@@ -130,9 +131,16 @@ class Feedback(Effect):
             p.add_field("PPEntropy", 0.0)
         self.injected = getattr(self, "injected", 0.0)
         self._cache = None
+        stars = np.flatnonzero(p.kind == STAR)
+        # stars born before the run's start (an initial old population) have given what they
+        # released by then: it is not given again at the first step
+        before = stars[p.fields["BirthTime"][stars] < sim.t]
+        if before.size:
+            p.fields["FeedbackEnergy"][before] = np.maximum(
+                p.fields["FeedbackEnergy"][before], self.due(sim, before))
         if sim.dens is None:
             sim._density()          # the first energy may go in now, at the initial densities
-        self._give(sim, np.flatnonzero(p.kind == STAR))
+        self._give(sim, stars)
 
     def state(self):
         return {"injected": self.injected}
