@@ -1,0 +1,37 @@
+"""A short dwarf-small run in the default test run (issue 15): the seed's ch. 4 dwarf at
+2000 + 2000 particles, unsettled, with the star-formation threshold lowered so that stars
+form within 10 Myr: mass is conserved, stars form and feed back, and the energy (kinetic,
+thermal, self-gravity and halo potential, pressure particles) minus what was injected and
+radiated stays put."""
+from __future__ import annotations
+
+import numpy as np
+
+from hydro import scene as S
+from hydro.particles import STAR
+from hydro.units import MYR
+
+
+def test_dwarf_small_forms_stars_and_conserves():
+    r = S.load("dwarf-small", ["ic.n=2000", "ic.n_star=2000", "ic.settle_time=0",
+                               "effects.star_formation.m_ref='1e9 Msun'",
+                               "effects.star_formation.f_sf=0.3", "run.t_end='10 Myr'"])
+    sim, _ = S.build(r)
+    p = sim.particles
+    n_star0 = int((p.kind == STAR).sum())
+    e = sim.energy()
+    c0 = e["total"] - e["injected"]
+    m0 = p.mass.sum()
+    sim.run(10.0 * MYR / sim.units.time)
+    p = sim.particles
+    e = sim.energy()
+    fb = next(x for x in sim.effects if x.name == "feedback")
+    assert abs(p.mass.sum() / m0 - 1) < 1e-14
+    assert (p.kind == STAR).sum() - n_star0 > 10            # measured: 36 new stars
+    assert fb.injected > 0 and (p.fields["PPEntropy"] > 0).sum() > 0
+    # measured 8.3e-5 of |E| (dominated by the halo's potential energy) after 10 Myr
+    assert abs(e["total"] - e["injected"] - c0) < 2e-4 * abs(c0)
+    # the halo is an external field, so momentum is not conserved exactly; measured change
+    # 3e-4 of sum m |v|
+    P = np.linalg.norm(sim.momentum())
+    assert P < 1e-3 * (p.mass * np.linalg.norm(p.vel, axis=1)).sum()
