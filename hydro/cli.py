@@ -5,6 +5,7 @@
     hydro scenes
     hydro equilibrium --model D --g0 1.7 [--json]
     hydro export-mesh SNAPSHOT OUT.vtu | SNAPSHOT... OUT.xdmf
+    hydro analyse RUN_DIR [--snapshots N ...] [--out DIR]
 
 ``hydro <command> --help`` explains each command and its units.
 """
@@ -90,6 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_run_parsers(sub)
     from .sweep import add_sweep_parser
     add_sweep_parser(sub)
+    from .analysis.report import add_analyse_parser
+    add_analyse_parser(sub)
     return parser
 
 

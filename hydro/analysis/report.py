@@ -1,0 +1,790 @@
+"""``hydro analyse RUN_DIR``: the seed's galaxy diagnostics (galaxy-model.md 7) of a run
+folder as PNG figures and one JSON of the numbers, in RUN_DIR/analysis/ (or --out).
+
+Of the whole run (all snapshots and the star-formation event log):
+
+    sfr.png               SFR(t) in 10 Myr and 2 Myr bins (seed Figs 4.4, 5.3), and the
+                          run.log's SFR
+    sfr_distribution.png  histogram of SFR / <SFR> of the 10 Myr bins after --transient
+                          (seed Fig. 4.6)
+    sf_density.png        azimuthally averaged SF surface density against (R, t) and its
+                          time average against R (Figs 4.4, 4.5); positions: each star's in
+                          the first snapshot that holds it (the event log has none)
+    budget.png            energies (kinetic, thermal, self-gravity, halo; radiated,
+                          injected) and the conservation drift, momentum against t
+    phases_time.png       gas mass fractions by phase against t
+
+Of each selected snapshot NNNN (default: the last):
+
+    phase_NNNN.png        T-n_H diagram with linear marginals scaled to their maximum bin
+                          (Figs 2.12, 2.14)
+    cuts_NNNN.png         mid-plane (face-on) and edge-on cuts of n_H and T (Figs 3.3, 3.4)
+    hi_maps_NNNN.png      face-on HI column density and line-of-sight dispersion, moments
+                          of the HI data cube (Figs 3.5, 4.3)
+    hi_profiles_NNNN.png  HI line profiles averaged over 200 pc squares (Fig. 3.6)
+    hi_power_NNNN.png     HI power spectrum: central 6 x 6 kpc map of 1024^2 pixels, sum of
+                          the rows' 1-D spectra, slope in 1-10 kpc^-1 (Fig. 3.7)
+    halpha_NNNN.png       "H-alpha" (projected ionising-photon luminosity of the stars) and
+                          the N_HI- and dispersion-against-H-alpha pixel scatter (Figs 3.8, 3.9)
+    ubv_NNNN.png          U B V composite (RGB = V B U) and U-B, B-V against R (Figs 5.8-5.10)
+    rotation_NNNN.png     rotation curve, surface densities and Toomre Q(R) of gas and stars
+
+A figure that a snapshot cannot give (no stars, no stars of known age, no Temperature) is
+skipped and named with its reason in the JSON's "skipped" (and on the terminal).
+
+Numbers: analysis.json (keys documented in :func:`analyse_run`). Units: kpc, km/s, Msun,
+Myr, K, cm^-3, atoms cm^-2, erg; SFR Msun/yr, SF densities Msun yr^-1 kpc^-2.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import eventlog
+from ..schema import InputError
+from ..stars.ssp import ssp
+from ..units import KM, KPC, MSUN
+from . import budget as B
+from . import maps as M
+from . import phases as P
+from . import profiles as R
+from .galaxy import Galaxy, halo_effect, load, snapshot_paths, star_first_positions
+from .runlog import log_series
+from .sfr import EVENT_LOG, run_sfr_history, sfr_history
+
+
+@dataclass
+class Options:
+    """Settings of an analysis (the CLI's options); lengths kpc, velocities km/s."""
+    snapshots: tuple | None = None   # indices or file names; None: the last; ("all",)
+    extent: float | None = None      # half-width of the maps [kpc]; None: 1.1 R_99 of gas
+    pixels: int = 256                # maps, cube, cuts: pixels per side
+    dv: float = 1.0                  # cube channel width [km/s]
+    power_pixels: int = 1024         # the power-spectrum map (seed: 1024^2)
+    power_box: float = 6.0           # its side [kpc] (seed: the central 6 x 6 kpc)
+    power_k: tuple = (1.0, 10.0)     # slope fit range [kpc^-1] (seed: 1-10)
+    region: float = 0.2              # line-profile squares [kpc] (seed: 200 pc)
+    transient: float = 0.0           # SFR bins before this time [Myr] left out of Fig. 4.6
+    radial_bins: int = 20
+
+
+class Progress:
+    """Progress lines on stderr: [#####.....] 50% what (elapsed)."""
+
+    def __init__(self, total: int, quiet=False):
+        self.total, self.done, self.quiet, self.t0 = max(total, 1), 0, quiet, time.time()
+
+    def step(self, what: str):
+        self.done += 1
+        if self.quiet:
+            return
+        f = min(self.done / self.total, 1.0)
+        bar = "#" * int(20 * f) + "." * (20 - int(20 * f))
+        print(f"[{bar}] {100 * f:5.1f}% {what} ({time.time() - self.t0:.1f} s)",
+              file=sys.stderr, flush=True)
+
+
+# --------------------------------------------------------------------- figure helpers
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _title(what, gal_or_name, t=None):
+    name = gal_or_name if isinstance(gal_or_name, str) else _run_name(gal_or_name)
+    if t is None and not isinstance(gal_or_name, str):
+        t = gal_or_name.time
+    return f"{what}\n{name}" + (f", t = {t:.1f} Myr" if t is not None else "")
+
+
+def _run_name(gal: Galaxy) -> str:
+    return str((gal.params.get("scene") or {}).get("name", gal.path.parent.name))
+
+
+def _save(fig, path):
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path.name
+
+
+def _log_image(ax, img, grid, label, vmin=None, cmap="viridis"):
+    plt = _plt()
+    pos = img[np.isfinite(img) & (img > 0)]
+    if pos.size == 0:
+        pos = np.array([1.0])
+    lo = vmin if vmin is not None else np.percentile(pos, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        im = ax.imshow(np.log10(np.where(img > 0, img, np.nan)).T, origin="lower",
+                       extent=grid.extent, cmap=cmap, vmin=np.log10(lo),
+                       vmax=np.log10(pos.max()))
+    plt.colorbar(im, ax=ax, label=label, shrink=0.85)
+    ax.set_xlabel("x [kpc]")
+    ax.set_ylabel("y [kpc]")
+
+
+def _finite(a):
+    a = np.asarray(a, float)
+    return [None if not np.isfinite(v) else float(v) for v in a.ravel()]
+
+
+def _num(v):
+    return None if v is None or not np.isfinite(v) else float(v)
+
+
+# --------------------------------------------------------------------- run-level parts
+def star_formation_events(run_dir, paths, gal_last: Galaxy, t_end):
+    """(t [Myr], m [Msun], R [kpc], source) of the star-formation events: from the event log
+    (times, masses) with each star's position in the first snapshot holding it; without a
+    log, the stars of the last snapshot with a BirthTime after the first snapshot."""
+    ev = eventlog.read(Path(run_dir) / EVENT_LOG)
+    centre = gal_last.centre if halo_effect(gal_last) is not None else None
+    if ev:
+        t = np.atleast_1d(ev["time_myr"]).astype(float)
+        m = gal_last.units.to_cgs(np.atleast_1d(ev["star_mass"]), "mass") / MSUN
+        sid = np.atleast_1d(ev["star_id"]).astype(np.int64)
+        ids, pos = star_first_positions(paths, centre)
+        R_ = np.full(sid.size, np.nan)
+        found = np.zeros(sid.size, bool)
+        if ids.size:
+            order = np.argsort(ids)
+            k = np.minimum(np.searchsorted(ids[order], sid), ids.size - 1)
+            found = ids[order][k] == sid
+            R_[found] = np.hypot(*pos[order][k[found], :2].T)
+        src = ("event log (times, masses); positions of the stars in the first snapshot "
+               "after their birth (the log has no positions)")
+        if (~found).any():
+            src += f"; {int((~found).sum())} events without their star in any snapshot"
+        return t, m, R_, src
+    st = gal_last.stars
+    if st is None:
+        return np.zeros(0), np.zeros(0), np.zeros(0), "no event log and no stars"
+    b = st.extra["birth"]
+    new = np.isfinite(b) & (b >= 0.0) & (b <= t_end)
+    return (b[new], st.mass[new], np.hypot(*st.pos[new, :2].T),
+            "no event log: BirthTime, masses and positions of the stars in the last snapshot")
+
+
+def sfr_part(run_dir, paths, gal_last, t_end, opts, out, numbers, skipped, R_max):
+    plt = _plt()
+    name = _run_name(gal_last)
+    h10 = run_sfr_history(run_dir, t_end, gal_last.units, 10.0)
+    h2 = run_sfr_history(run_dir, t_end, gal_last.units, 2.0)
+    t, m, Rb, src = star_formation_events(run_dir, paths, gal_last, t_end)
+    if not (Path(run_dir) / EVENT_LOG).exists() and t.size:       # the stars' BirthTime
+        h10 = sfr_history(t, m, 10.0, t_end)
+        h2 = sfr_history(t, m, 2.0, t_end)
+    res = {"source": src, "events": int(t.size), "mass_formed": float(m.sum()),
+           "t_end": t_end}
+    for key, (e, s) in (("bins_10Myr", h10), ("bins_2Myr", h2)):
+        res[key] = {"edges": _finite(e), "sfr": _finite(s)}
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for (e, s), lab, st in ((h10, "10 Myr bins", "-"), (h2, "2 Myr bins", ":")):
+        if s.size:
+            ax.stairs(s, e, label=lab, linestyle=st)
+    log = log_series(run_dir)
+    if "SFR" in log and np.isfinite(log["SFR"]).any():
+        ax.plot(log["t"], log["SFR"], lw=0.5, alpha=0.5, label="run.log SFR")
+    ax.set_xlabel("t [Myr]")
+    ax.set_ylabel("SFR [Msun/yr]")
+    ax.legend()
+    ax.set_title(_title("star-formation rate from the event log", name, t_end))
+    fig.tight_layout()
+    _save(fig, out / "sfr.png")
+    # SFR / <SFR> (Fig. 4.6)
+    e, s = h10
+    keep = e[:-1] >= opts.transient
+    s = s[keep]
+    if s.size >= 3 and s.mean() > 0:
+        ratio = s / s.mean()
+        res["ratio"] = {"mean_sfr": float(s.mean()), "min": float(ratio.min()),
+                        "max": float(ratio.max()), "std": float(ratio.std()),
+                        "within_factor_3": float(np.mean((ratio > 1 / 3) & (ratio < 3))),
+                        "bins": int(s.size), "after_myr": opts.transient}
+        fig, ax = plt.subplots(figsize=(5, 4))
+        ax.hist(ratio, bins=np.linspace(0, max(4.0, ratio.max() * 1.05), 21))
+        ax.set_xlabel("SFR / <SFR> (10 Myr bins)")
+        ax.set_ylabel("bins")
+        ax.set_title(_title(f"SFR / <SFR>, <SFR> = {s.mean():.3g} Msun/yr", name, t_end))
+        fig.tight_layout()
+        _save(fig, out / "sfr_distribution.png")
+    else:
+        skipped["sfr_distribution.png"] = (f"{s.size} SFR bins after {opts.transient} Myr "
+                                           "with mean > 0 (need >= 3 with stars formed)")
+    # SF density against (R, t) and R
+    ok = np.isfinite(Rb)
+    if ok.any() and t_end > 0:
+        Re = np.linspace(0.0, R_max, opts.radial_bins + 1)
+        te = h10[0] if h10[0].size > 1 else np.array([0.0, t_end])
+        img = R.sf_density_rt(Rb[ok], t[ok], m[ok], Re, te)
+        avg = (img * np.diff(te)[None, :]).sum(axis=1) / (te[-1] - te[0])
+        res["sf_density"] = {"R_edges": _finite(Re), "t_edges": _finite(te),
+                             "time_average": _finite(avg), "positions": src}
+        cum = np.cumsum(avg * R.annulus_area(Re))
+        res["sf_density"]["R90"] = (float(np.interp(0.9 * cum[-1], cum, Re[1:]))
+                                    if cum[-1] > 0 else None)
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+        with np.errstate(divide="ignore"):
+            im = a1.pcolormesh(te, Re, np.log10(np.where(img > 0, img, np.nan)), cmap="Greys")
+        plt.colorbar(im, ax=a1, label="log Sigma_SFR [Msun/yr/kpc^2]")
+        a1.set_xlabel("t [Myr]")
+        a1.set_ylabel("R [kpc]")
+        a1.set_title(_title("SF surface density against (R, t)", name, t_end))
+        a2.semilogy(0.5 * (Re[1:] + Re[:-1]), np.where(avg > 0, avg, np.nan), "o-")
+        a2.set_xlabel("R [kpc]")
+        a2.set_ylabel("<Sigma_SFR> [Msun/yr/kpc^2]")
+        a2.set_title(_title(f"time-averaged SF density, {te[0]:.0f}-{te[-1]:.0f} Myr", name,
+                            t_end))
+        fig.tight_layout()
+        _save(fig, out / "sf_density.png")
+    else:
+        skipped["sf_density.png"] = "no star-formation events with positions"
+    numbers["star_formation"] = res
+
+
+def budget_part(rows, fracs, name, out, numbers):
+    plt = _plt()
+    s = B.budget_series(rows)
+    t = s["time"]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    for k in ("E_kin", "E_th", "W_self", "W_halo", "E", "radiated", "injected", "sf_removed",
+              "drift"):
+        if np.isfinite(s[k]).any() and np.nanmax(np.abs(s[k])) > 0:
+            a1.plot(t, s[k], ".-" if k == "drift" else "-", label=k)
+    a1.set_yscale("symlog", linthresh=max(np.nanmax(np.abs(s["E_th"])) * 1e-3, 1e40))
+    a1.set_xlabel("t [Myr]")
+    a1.set_ylabel("energy [erg]")
+    a1.legend(fontsize=7)
+    a1.set_title(_title("energy budget (drift = E - E0 - injected + radiated + SF)", name,
+                        t[-1]))
+    a2.plot(t, s["p_rel"], label="|sum m v| / sum m |v|")
+    a2.set_xlabel("t [Myr]")
+    a2.set_ylabel("relative momentum")
+    a2.legend()
+    a2.set_title(_title("momentum budget", name, t[-1]))
+    fig.tight_layout()
+    _save(fig, out / "budget.png")
+    numbers["budget"] = {k: _finite(v) for k, v in s.items()}
+    if fracs:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for ph, _, _ in P.PHASES:
+            ax.plot(t[:len(fracs)], [f.get(ph, np.nan) for f in fracs], label=ph)
+        ax.set_xlabel("t [Myr]")
+        ax.set_ylabel("gas mass fraction")
+        ax.legend()
+        ax.set_title(_title("gas phases: <300 K, 300-5000 K, 5000-2e4 K, hotter", name, t[-1]))
+        fig.tight_layout()
+        _save(fig, out / "phases_time.png")
+
+
+# --------------------------------------------------------------------- snapshot parts
+def map_half_width(gal: Galaxy, opts: Options) -> float:
+    """opts.extent, or 1.1 x the radius (cylindrical) holding 99 % of the gas (or stars)."""
+    if opts.extent is not None:
+        return float(opts.extent)
+    c = gal.gas if gal.gas is not None else gal.stars
+    Rc = np.hypot(c.pos[:, 0], c.pos[:, 1])
+    o = np.argsort(Rc)
+    cum = np.cumsum(c.mass[o])
+    return 1.1 * float(Rc[o][np.searchsorted(cum, 0.99 * cum[-1])])
+
+
+def phase_figure(gal, tag, out):
+    plt = _plt()
+    g = gal.gas
+    T, n = g.extra["T"], g.extra["n_H"]
+    H, en, eT, hn, hT = P.phase_diagram(n, T, g.mass)
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_axes([0.12, 0.1, 0.6, 0.6])
+    top = fig.add_axes([0.12, 0.72, 0.6, 0.15], sharex=ax)
+    right = fig.add_axes([0.74, 0.1, 0.15, 0.6], sharey=ax)
+    with np.errstate(divide="ignore"):
+        ax.pcolormesh(en, eT, np.log10(np.where(H > 0, H, np.nan)).T, cmap="viridis")
+    ax.set_xlabel("log n_H [cm^-3]")
+    ax.set_ylabel("log T [K]")
+    top.stairs(hn, en)
+    right.stairs(hT, eT, orientation="horizontal")
+    top.tick_params(labelbottom=False)
+    right.tick_params(labelleft=False)
+    top.set_title(_title("T-n_H mass distribution (marginals scaled to the maximum bin)", gal))
+    fig.savefig(out / f"phase_{tag}.png", dpi=110)
+    plt.close(fig)
+    w = np.argsort(T)
+    cum = np.cumsum(g.mass[w])
+    return {"fractions": P.phase_fractions(T, g.mass), "T_min": float(T.min()),
+            "T_median_mass": float(T[w][np.searchsorted(cum, 0.5 * cum[-1])]),
+            "n_H_max": float(n.max()), "n_H_99": float(np.percentile(n, 99))}
+
+
+def cuts_figure(gal, grid, tag, out):
+    plt = _plt()
+    g = gal.gas
+    T = g.extra["T"]
+    rows = []
+    for axis, lab in ((2, "mid-plane z = 0"), (1, "edge-on y = 0")):
+        rows.append((lab,) + M.midplane_cuts(g.pos, g.mass, g.extra["rho"], g.extra["h"], T,
+                                             grid, axis=axis, X_H=gal.X_H))
+    ncol = 2 if T is not None else 1
+    fig, axs = plt.subplots(2, ncol, figsize=(5.5 * ncol, 9), squeeze=False)
+    for r, (lab, nH, Tm, ext) in enumerate(rows):
+        xl, yl = ("x", "y") if r == 0 else ("x", "z")
+        for c, (img, what, cmap) in enumerate(((nH, "log n_H [cm^-3]", "viridis"),
+                                               (Tm, "log T [K] (mass-weighted)", "inferno"))):
+            if c >= ncol:
+                continue
+            ax = axs[r, c]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                im = ax.imshow(np.log10(np.where(img > 0, img, np.nan)).T, origin="lower",
+                               extent=ext, cmap=cmap)
+            plt.colorbar(im, ax=ax, label=what, shrink=0.85)
+            ax.set_xlabel(f"{xl} [kpc]")
+            ax.set_ylabel(f"{yl} [kpc]")
+            ax.set_title(_title(f"{what.split(' [')[0]} cut, {lab}", gal), fontsize=9)
+    fig.tight_layout()
+    _save(fig, out / f"cuts_{tag}.png")
+    nH = rows[0][1]
+    inside = grid.radius() < 0.9 * grid.half
+    return {"porosity_n_below_0.01": float(np.mean(nH[inside] < 0.01))}
+
+
+def hi_part(gal, grid, opts, tag, out, skipped):
+    """HI cube, moment maps, line profiles and the power spectrum; returns (numbers,
+    N_HI map [cm^-2], dispersion map [km/s])."""
+    plt = _plt()
+    g = gal.gas
+    e = g.extra
+    mHI = e["m_HI"]
+    res = {"M_HI": float(mHI.sum()), "M_gas": float(g.mass.sum())}
+    T = e["T"]
+    vz = g.vel[:, 2]
+    if T is None:
+        skipped[f"hi thermal broadening ({tag})"] = "no Temperature field: lines without it"
+    c = mHI > 0
+    dv = opts.dv
+    if c.any():
+        lo, hi = np.percentile(vz[c], [0.1, 99.9])
+        pad = 5.0 * (np.percentile(M.thermal_width(T[c]), 99) if T is not None else dv)
+        v_range = (lo - pad, hi + pad)
+        if (v_range[1] - v_range[0]) / dv > 600:
+            dv = (v_range[1] - v_range[0]) / 600
+    else:
+        v_range = (-dv, dv)
+    cube = M.hi_cube(g.pos[:, 0], g.pos[:, 1], e["h"], vz, mHI, T, grid, v_range, dv)
+    Sig, vmean, sig = M.moments(cube)
+    N = M.column_cm2(Sig)
+    res["dv"] = float(dv)
+    res["cube_fraction"] = float(Sig.sum() * grid.pixel ** 2 / max(mHI.sum(), 1e-300))
+    has = Sig > 0
+    if has.any():
+        w = Sig[has]
+        s = sig[has]
+        res["sigma_mean_HI_weighted"] = float((w * s).sum() / w.sum())
+        res["sigma_percentiles_10_50_90"] = _finite(np.percentile(s, [10, 50, 90]))
+        res["N_HI_max"] = float(N.max())
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    _log_image(a1, N, grid, "log N_HI [cm^-2]", vmin=max(N.max() * 1e-4, 1e17))
+    a1.set_title(_title("face-on HI column density (cube moment 0)", gal), fontsize=9)
+    im = a2.imshow(sig.T, origin="lower", extent=grid.extent, cmap="magma",
+                   vmin=0, vmax=np.nanpercentile(sig, 99) if has.any() else 1)
+    plt.colorbar(im, ax=a2, label="sigma_los [km/s]", shrink=0.85)
+    a2.set_xlabel("x [kpc]")
+    a2.set_ylabel("y [kpc]")
+    a2.set_title(_title(f"HI line-of-sight dispersion (channels {dv:.2g} km/s)", gal),
+                 fontsize=9)
+    fig.tight_layout()
+    _save(fig, out / f"hi_maps_{tag}.png")
+    # line profiles over opts.region squares
+    region = min(opts.region, grid.half)
+    spectra, centres, side = M.line_profiles(cube, region)
+    widths = M.profile_width(spectra, cube.v)
+    nb = len(centres)
+    fig, ax = plt.subplots(figsize=(7, 7))
+    smax = spectra.max() if spectra.size and spectra.max() > 0 else 1.0
+    vlo, vhi = cube.v[0], cube.v[-1]
+    x0 = -grid.half
+    for i in range(nb):
+        for j in range(nb):
+            sp = spectra[i, j]
+            if sp.max() <= 0:
+                continue
+            ax.plot(x0 + side * (i + 0.05 + 0.9 * (cube.v - vlo) / (vhi - vlo)),
+                    x0 + side * (j + 0.05 + 0.9 * sp / smax), lw=0.6, color="k")
+    ax.set_xlim(-grid.half, -grid.half + nb * side)
+    ax.set_ylim(-grid.half, -grid.half + nb * side)
+    ax.set_xlabel("x [kpc]")
+    ax.set_ylabel("y [kpc]")
+    ax.set_title(_title(f"HI line profiles over {side * 1e3:.0f} pc squares "
+                        f"(v {vlo:.0f} to {vhi:.0f} km/s per box)", gal), fontsize=9)
+    fig.tight_layout()
+    _save(fig, out / f"hi_profiles_{tag}.png")
+    wv = widths[np.isfinite(widths)]
+    res["profiles"] = {"region_kpc": float(side), "regions": int(wv.size),
+                       "width_percentiles_10_50_90": _finite(np.percentile(wv, [10, 50, 90]))
+                       if wv.size else None}
+    # power spectrum (Fig. 3.7)
+    box = min(opts.power_box, 2 * grid.half)
+    pg = M.MapGrid(0.5 * box, opts.power_pixels)
+    img = M.surface_density(g.pos[:, 0], g.pos[:, 1], e["h"], mHI, pg)
+    k, Pk = M.row_power_spectrum(img, pg.pixel)
+    slope, err = M.power_law_slope(k, Pk, *opts.power_k)
+    res["power"] = {"box_kpc": float(box), "pixels": opts.power_pixels, "slope": _num(slope),
+                    "slope_error": _num(err), "k_range": list(opts.power_k)}
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    ax.loglog(k, Pk, label="HI rows, summed")
+    if np.isfinite(slope):
+        s = (k >= opts.power_k[0]) & (k <= opts.power_k[1])
+        a = np.mean(np.log10(Pk[s]) - slope * np.log10(k[s]))
+        ax.loglog(k[s], 10 ** a * k[s] ** slope, "r--", label=f"slope {slope:.2f} +- {err:.2f}")
+    ax.axvspan(*opts.power_k, alpha=0.1)
+    ax.set_xlabel("k [kpc^-1]")
+    ax.set_ylabel("P(k) [arbitrary]")
+    ax.legend()
+    ax.set_title(_title(f"HI power spectrum, central {box:.3g} kpc, {opts.power_pixels}^2",
+                        gal), fontsize=9)
+    fig.tight_layout()
+    _save(fig, out / f"hi_power_{tag}.png")
+    return res, N, sig
+
+
+def stellar_light(gal):
+    """(stars with a known age: mask, per-star light dict) or (None, reason)."""
+    st = gal.stars
+    if st is None:
+        return None, "no star particles"
+    known = np.isfinite(st.extra["birth"])
+    if not known.any():
+        return None, "no star has a BirthTime (ages unknown)"
+    light = M.star_light(st.mass[known], st.extra["age"][known], ssp(gal.Z_ssp))
+    return (known, light), None
+
+
+def halpha_figure(gal, grid, known, light, N, sig, tag, out):
+    plt = _plt()
+    st = gal.stars
+    x, y = st.pos[known, 0], st.pos[known, 1]
+    Ha = M.point_maps(x, y, {"N_Lyc": light["N_Lyc"]}, grid)["N_Lyc"]      # s^-1 kpc^-2
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.5))
+    _log_image(axs[0], Ha, grid, "log N_Lyc [photons s^-1 kpc^-2]", cmap="Reds")
+    axs[0].set_title(_title("'H-alpha': projected ionising photons of the stars", gal),
+                     fontsize=9)
+    bright = Ha > 1e-3 * Ha.max() if Ha.max() > 0 else np.zeros_like(Ha, bool)
+    floor = Ha[Ha > 0].min() * 0.3 if (Ha > 0).any() else 1.0
+    hav = np.where(Ha > 0, Ha, floor)
+    have = N > 0
+    axs[1].loglog(N[have], hav[have], ".", ms=2)
+    axs[1].set_xlim(left=max(N.max() * 1e-5, 1e16) if have.any() else None)
+    axs[1].set_xlabel("N_HI [cm^-2]")
+    axs[1].set_ylabel("N_Lyc [s^-1 kpc^-2] (none: at the floor)")
+    axs[1].set_title(_title("HI column against 'H-alpha' (pixels)", gal), fontsize=9)
+    fin = have & np.isfinite(sig)
+    axs[2].semilogy(sig[fin], hav[fin], ".", ms=2)
+    axs[2].set_xlabel("sigma_los [km/s]")
+    axs[2].set_ylabel("N_Lyc [s^-1 kpc^-2]")
+    axs[2].set_title(_title("HI dispersion against 'H-alpha' (pixels)", gal), fontsize=9)
+    fig.tight_layout()
+    _save(fig, out / f"halpha_{tag}.png")
+    hb = bright & have
+    return {"N_Lyc_total": float(light["N_Lyc"].sum()),
+            "bright_pixels": int(bright.sum()),
+            "N_HI_of_bright_pixels_5_50": (_finite(np.percentile(N[hb], [5, 50]))
+                                           if hb.any() else None),
+            "sigma_of_bright_pixels_95": (_num(np.nanpercentile(sig[hb], 95))
+                                          if (hb & np.isfinite(sig)).any() else None)}
+
+
+def ubv_figure(gal, grid, known, light, opts, tag, out):
+    plt = _plt()
+    st = gal.stars
+    x, y = st.pos[known, 0], st.pos[known, 1]
+    from scipy.ndimage import gaussian_filter
+    mp = M.point_maps(x, y, {b: light[b] for b in ("U", "B", "V")}, grid)
+    sm = {b: gaussian_filter(mp[b], 1.0) for b in mp}        # stars are points: 1 pixel
+    I = (sm["U"] + sm["B"] + sm["V"]) / 3.0
+    beta = np.percentile(I[I > 0], 50) if (I > 0).any() else 1.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.where(I > 0, np.arcsinh(I / beta) / I, 0.0)
+    rgb = np.stack([sm["V"] * f, sm["B"] * f, sm["U"] * f], axis=-1)
+    top = np.percentile(rgb.max(axis=-1)[I > 0], 99.5) if (I > 0).any() else 1.0
+    rgb = np.clip(rgb / max(top, 1e-300), 0.0, 1.0)
+    Rs = np.hypot(x, y)
+    edges = np.linspace(0.0, grid.half, opts.radial_bins + 1)
+    cp = R.colour_profile(Rs, light, edges)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    a1.imshow(np.transpose(rgb, (1, 0, 2)), origin="lower", extent=grid.extent)
+    a1.set_xlabel("x [kpc]")
+    a1.set_ylabel("y [kpc]")
+    a1.set_title(_title(f"U B V composite (R, G, B = V, B, U; SSP Z = {gal.Z_ssp:g})", gal),
+                 fontsize=9)
+    a2.plot(cp["R"], cp["U-B"], "o-", label="U-B")
+    a2.plot(cp["R"], cp["B-V"], "s-", label="B-V")
+    a2.set_xlabel("R [kpc]")
+    a2.set_ylabel("colour [mag]")
+    a2.legend()
+    a2.set_title(_title("colour profiles (no extinction)", gal), fontsize=9)
+    fig.tight_layout()
+    _save(fig, out / f"ubv_{tag}.png")
+    L = {b: light[b].sum() for b in ("U", "B", "V")}
+    return {"U-B": float(-2.5 * np.log10(L["U"] / L["B"])),
+            "B-V": float(-2.5 * np.log10(L["B"] / L["V"])),
+            "M_V": float(-2.5 * np.log10(L["V"])),
+            "profile": {"R": _finite(cp["R"]), "U-B": _finite(cp["U-B"]),
+                        "B-V": _finite(cp["B-V"])}}
+
+
+def rotation_figure(gal, grid, opts, tag, out):
+    plt = _plt()
+    edges = np.linspace(0.0, grid.half, opts.radial_bins + 1)
+    g, st = gal.gas, gal.stars
+    pg = (R.disk_profile(g.pos, g.vel, g.mass, edges, acc=g.acc, u=g.extra["u"])
+          if g is not None else None)
+    ps = R.disk_profile(st.pos, st.vel, st.mass, edges, acc=st.acc) if st is not None else None
+    if ps is not None and "v_c_acc" in ps:
+        v_c, src = ps["v_c_acc"], "sqrt(-R a_R) of the stars (gravity)"
+    elif pg is not None and "v_c_acc" in pg:
+        v_c, src = pg["v_c_acc"], "sqrt(-R a_R) of the gas (gravity and pressure)"
+    else:
+        v_c, src = (pg or ps)["v_phi"], "mean v_phi"
+    Rc = 0.5 * (edges[1:] + edges[:-1])
+    halo = halo_effect(gal)
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.3))
+    axs[0].plot(Rc, v_c, "k-", lw=2, label=f"v_c: {src}")
+    if halo is not None:
+        rc = Rc * KPC / gal.units.length
+        axs[0].plot(Rc, halo.potential.circular_velocity(rc) * gal.units.velocity / KM, "k:",
+                    label="halo alone")
+    for prof, lab in ((pg, "gas"), (ps, "stars")):
+        if prof is not None:
+            axs[0].plot(Rc, prof["v_phi"], "--", label=f"<v_phi> {lab}")
+            axs[0].plot(Rc, prof["sigma_R"], ":", label=f"sigma_R {lab}")
+            axs[1].semilogy(Rc, np.where(prof["Sigma"] > 0, prof["Sigma"] / 1e6, np.nan),
+                            label=f"{lab}")
+    if g is not None:
+        k = np.digitize(np.hypot(g.pos[:, 0], g.pos[:, 1]), edges) - 1
+        ok = (k >= 0) & (k < len(edges) - 1)
+        sHI = np.bincount(k[ok], weights=g.extra["m_HI"][ok], minlength=len(Rc))
+        axs[1].semilogy(Rc, np.where(sHI > 0, sHI / R.annulus_area(edges) / 1e6, np.nan),
+                        label="HI")
+    axs[0].set_xlabel("R [kpc]")
+    axs[0].set_ylabel("[km/s]")
+    axs[0].legend(fontsize=7)
+    axs[0].set_title(_title("rotation curve and dispersions", gal), fontsize=9)
+    axs[1].set_xlabel("R [kpc]")
+    axs[1].set_ylabel("Sigma [Msun/pc^2]")
+    axs[1].legend()
+    axs[1].set_title(_title("surface densities", gal), fontsize=9)
+    Q = R.toomre_profile(pg, ps, v_c)
+    for key in ("Q_gas", "Q_stars"):
+        if key in Q:
+            axs[2].semilogy(Rc, Q[key], "o-", label=key)
+    axs[2].axhline(1.0, color="grey", lw=0.5)
+    axs[2].set_xlabel("R [kpc]")
+    axs[2].set_ylabel("Q")
+    axs[2].legend()
+    axs[2].set_title(_title("Toomre Q (gas: sigma^2 = sigma_R^2 + c_s^2)", gal), fontsize=9)
+    fig.tight_layout()
+    _save(fig, out / f"rotation_{tag}.png")
+    res = {"R": _finite(Rc), "v_c": _finite(v_c), "v_c_source": src,
+           "v_c_max": _num(np.nanmax(v_c)) if np.isfinite(v_c).any() else None}
+    for key in ("Q_gas", "Q_stars"):
+        if key in Q:
+            res[key] = _finite(Q[key])
+            res[key + "_min"] = _num(np.nanmin(Q[key])) if np.isfinite(Q[key]).any() else None
+    return res
+
+
+def analyse_snapshot(gal: Galaxy, opts: Options, out: Path, tag: str, skipped: dict,
+                     progress: Progress | None = None) -> dict:
+    """The per-snapshot figures of the module docstring for one :class:`Galaxy`, written to
+    ``out`` with suffix ``tag``; returns their numbers, adds to ``skipped`` what it could
+    not make and why."""
+    def step(what):
+        if progress is not None:
+            progress.step(f"{tag}: {what}")
+    half = map_half_width(gal, opts)
+    grid = M.MapGrid(half, opts.pixels)
+    res = {"time": gal.time, "file": gal.path.name, "map_half_width": half,
+           "M_gas": float(gal.gas.mass.sum()) if gal.gas is not None else 0.0,
+           "M_star": float(gal.stars.mass.sum()) if gal.stars is not None else 0.0,
+           "notes": list(gal.notes)}
+    g = gal.gas
+    timings = {}
+    t0 = time.time()
+    if g is None:
+        for f in ("phase", "cuts", "hi_maps", "hi_profiles", "hi_power", "halpha"):
+            skipped[f"{f}_{tag}.png"] = "no gas particles"
+        N = sig = None
+    else:
+        if g.extra["T"] is not None:
+            res["phases"] = phase_figure(gal, tag, out)
+        else:
+            skipped[f"phase_{tag}.png"] = "no Temperature field (run without cooling)"
+        timings["phase"] = time.time() - t0
+        step("phase diagram")
+        t0 = time.time()
+        res["cuts"] = cuts_figure(gal, grid, tag, out)
+        timings["cuts"] = time.time() - t0
+        step("cuts")
+        t0 = time.time()
+        res["HI"], N, sig = hi_part(gal, grid, opts, tag, out, skipped)
+        timings["HI"] = time.time() - t0
+        step("HI cube, profiles, power spectrum")
+    t0 = time.time()
+    lit, why = stellar_light(gal)
+    if lit is None:
+        skipped[f"ubv_{tag}.png"] = why
+        if g is not None:
+            skipped[f"halpha_{tag}.png"] = why
+    else:
+        known, light = lit
+        if g is not None:
+            res["halpha"] = halpha_figure(gal, grid, known, light, N, sig, tag, out)
+        res["UBV"] = ubv_figure(gal, grid, known, light, opts, tag, out)
+    timings["stars"] = time.time() - t0
+    step("H-alpha and UBV")
+    t0 = time.time()
+    res["rotation"] = rotation_figure(gal, grid, opts, tag, out)
+    timings["rotation"] = time.time() - t0
+    step("rotation curve and Q")
+    res["timings_s"] = timings
+    return res
+
+
+def _select(paths, wanted):
+    if not wanted:
+        return [paths[-1]]
+    if any(str(w).lower() == "all" for w in wanted):
+        return list(paths)
+    out = []
+    for w in wanted:
+        w = str(w)
+        hit = [p for p in paths if p.name == w or p.stem == w or
+               (w.lstrip("-").isdigit() and p.stem.endswith(f"_{int(w):04d}"))]
+        if w.lstrip("-").isdigit() and int(w) < 0 and -int(w) <= len(paths):
+            hit = [paths[int(w)]]
+        if not hit:
+            raise InputError(f"--snapshots: no snapshot {w!r} in the run folder (it has "
+                             f"{paths[0].name} .. {paths[-1].name}); give indices, names, "
+                             "-1 for the last or 'all'")
+        out += hit
+    return list(dict.fromkeys(out))
+
+
+def analyse_run(run_dir, opts: Options | None = None, out=None, quiet=False) -> dict:
+    """Analyse a run folder (module docstring); returns the numbers also written to
+    ``out``/analysis.json (default RUN_DIR/analysis):
+
+    run, run_dir, snapshots (the analysed files), t_last [Myr], options,
+    star_formation: {source, events, mass_formed [Msun], bins_10Myr / bins_2Myr {edges
+    [Myr], sfr [Msun/yr]}, ratio {mean_sfr, min, max, std, within_factor_3, bins},
+    sf_density {R_edges [kpc], t_edges [Myr], time_average [Msun/yr/kpc^2], R90 [kpc]}},
+    budget: {time, E_kin, E_th, W_self, W_halo, E, radiated, injected, sf_removed, drift,
+    drift_rel [erg; 1], p_abs, p_scale [Msun km/s], p_rel, L_z [Msun kpc km/s]} per snapshot,
+    phases_time: {time, cold, cool, warm, hot}, per_snapshot: {file stem: numbers of
+    :func:`analyse_snapshot`}, skipped: {figure: reason}, notes, figures, wall_s."""
+    t_start = time.time()
+    opts = opts or Options()
+    run_dir = Path(run_dir)
+    paths = snapshot_paths(run_dir)
+    chosen = _select(paths, opts.snapshots)
+    out = Path(out) if out is not None else run_dir / "analysis"
+    out.mkdir(parents=True, exist_ok=True)
+    progress = Progress(len(paths) + 5 * len(chosen) + 1, quiet=quiet)
+    skipped, per, rows, fracs, times = {}, {}, [], [], []
+    last = None
+    for path in paths:
+        gal = load(path)
+        rows.append(B.snapshot_budget(gal))
+        if gal.gas is not None and gal.g("T") is not None:
+            fracs.append(P.phase_fractions(gal.g("T"), gal.gas.mass))
+        times.append(gal.time)
+        progress.step(f"{path.name}: budget")
+        if path in chosen:
+            per[path.stem] = analyse_snapshot(gal, opts, out, path.stem.split("_")[-1],
+                                              skipped, progress)
+        last = gal
+    numbers = {"run": _run_name(last), "run_dir": str(run_dir),
+               "snapshots": [p.name for p in chosen], "t_last": last.time,
+               "options": asdict(opts), "notes": list(dict.fromkeys(last.notes))}
+    R_max = map_half_width(last, opts)
+    sfr_part(run_dir, paths, last, last.time, opts, out, numbers, skipped, R_max)
+    budget_part(rows, fracs, _run_name(last), out, numbers)
+    if fracs and len(fracs) == len(times):
+        numbers["phases_time"] = {"time": times, **{ph: [f[ph] for f in fracs]
+                                                    for ph, _, _ in P.PHASES}}
+    progress.step("star formation and budget")
+    numbers["per_snapshot"] = per
+    numbers["skipped"] = skipped
+    numbers["figures"] = sorted(p.name for p in out.glob("*.png"))
+    numbers["wall_s"] = time.time() - t_start
+    (out / "analysis.json").write_text(json.dumps(numbers, indent=1, default=_json))
+    return numbers
+
+
+def _json(o):
+    if isinstance(o, np.ndarray):
+        return _finite(o)
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    return str(o)
+
+
+# --------------------------------------------------------------------- command line
+ANALYSE_HELP = __doc__.split("\n\n", 1)[1]
+
+
+def add_analyse_parser(sub):
+    import argparse
+    p = sub.add_parser("analyse", help="galaxy diagnostics of a run folder (figures + JSON)",
+                       description=ANALYSE_HELP,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run_dir", help="the run folder (hydro run's output)")
+    p.add_argument("--snapshots", nargs="+", default=None, metavar="N",
+                   help="snapshots to map: indices (3, -1 = the last), file names, or 'all' "
+                   "(default: the last)")
+    p.add_argument("--out", default=None, help="output folder (default RUN_DIR/analysis)")
+    d = Options()
+    p.add_argument("--extent", type=float, default=None,
+                   help="half-width of the maps [kpc] (default 1.1 x the radius of 99 %% of "
+                   "the gas)")
+    p.add_argument("--pixels", type=int, default=d.pixels, help="map pixels per side")
+    p.add_argument("--dv", type=float, default=d.dv, help="HI cube channel width [km/s]")
+    p.add_argument("--power-pixels", type=int, default=d.power_pixels,
+                   help="pixels per side of the power-spectrum map (seed 1024)")
+    p.add_argument("--power-box", type=float, default=d.power_box,
+                   help="side of the power-spectrum map [kpc] (seed 6)")
+    p.add_argument("--transient", type=float, default=d.transient,
+                   help="leave the SFR bins before this time [Myr] out of SFR/<SFR>")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_analyse)
+
+
+def cmd_analyse(args) -> int:
+    for name in ("pixels", "power_pixels"):
+        if getattr(args, name) < 8:
+            raise InputError(f"--{name.replace('_', '-')} {getattr(args, name)}: give at "
+                             "least 8 pixels per side")
+    for name in ("dv", "power_box"):
+        if not getattr(args, name) > 0:
+            raise InputError(f"--{name.replace('_', '-')} {getattr(args, name)}: give a "
+                             "positive value")
+    if args.extent is not None and not args.extent > 0:
+        raise InputError(f"--extent {args.extent}: give a positive half-width in kpc")
+    opts = Options(snapshots=tuple(args.snapshots) if args.snapshots else None,
+                   extent=args.extent, pixels=args.pixels, dv=args.dv,
+                   power_pixels=args.power_pixels, power_box=args.power_box,
+                   transient=args.transient)
+    res = analyse_run(args.run_dir, opts, out=args.out, quiet=args.quiet)
+    out = Path(args.out) if args.out else Path(args.run_dir) / "analysis"
+    for what, why in res["skipped"].items():
+        print(f"skipped {what}: {why}")
+    print(f"hydro analyse: wrote {len(res['figures'])} figures and analysis.json to {out} "
+          f"in {res['wall_s']:.1f} s")
+    return 0
