@@ -35,7 +35,7 @@ def annulus_area(edges) -> np.ndarray:
 def disk_profile(pos, vel, mass, edges, acc=None, u=None) -> dict:
     """Mass-weighted kinematics in annuli: R (bin centres), Sigma = M / area, v_phi (mean),
     sigma_R, sigma_phi, sigma_z (dispersions about the annulus means), v_c_acc =
-    sqrt(R <-a_R>) from the accelerations ``acc`` [(km/s)^2 kpc^-1] if given (the circular
+    sqrt(<-R a_R>) (mass-weighted over the annulus) from the accelerations ``acc`` [(km/s)^2 kpc^-1] if given (the circular
     speed of the potential where acc is gravity only, i.e. for stars), and c_s =
     sqrt(<(gamma - 1) u>) the isothermal sound speed [km/s] of gas with specific thermal
     energy ``u`` [(km/s)^2] (gamma = 5/3)."""
@@ -50,10 +50,9 @@ def disk_profile(pos, vel, mass, edges, acc=None, u=None) -> dict:
            "sigma_phi": np.sqrt(np.maximum(mphi2 - mphi ** 2, 0.0)),
            "sigma_z": np.sqrt(np.maximum(mz2 - mz ** 2, 0.0))}
     if acc is not None:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            aR = (acc[:, 0] * pos[:, 0] + acc[:, 1] * pos[:, 1]) / R
-        _, (maR,) = _binned(R, edges, mass, np.where(R > 0, aR, 0.0))
-        out["v_c_acc"] = np.sqrt(np.maximum(-out["R"] * maR, 0.0))
+        RaR = acc[:, 0] * pos[:, 0] + acc[:, 1] * pos[:, 1]             # R a_R
+        _, (m_RaR,) = _binned(R, edges, mass, RaR)
+        out["v_c_acc"] = np.sqrt(np.maximum(-m_RaR, 0.0))
     if u is not None:
         _, (mu,) = _binned(R, edges, mass, (2.0 / 3.0) * np.asarray(u, float))
         out["c_s"] = np.sqrt(mu)
@@ -65,9 +64,10 @@ def epicyclic_frequency(R, v_c) -> np.ndarray:
 
         kappa^2 = (2 v_c / R^2) d(R v_c)/dR       ( = 2 (v_c/R)^2 for a flat curve)
 
-    with the derivative by second-order finite differences (np.gradient)."""
+    with the derivative by second-order finite differences (np.gradient, also at the
+    ends: exact for R v_c quadratic in R)."""
     R, v = np.asarray(R, float), np.asarray(v_c, float)
-    d = np.gradient(R * v, R)
+    d = np.gradient(R * v, R, edge_order=2) if R.size > 2 else np.gradient(R * v, R)
     return np.sqrt(np.maximum(2.0 * v / R ** 2 * d, 0.0))
 
 

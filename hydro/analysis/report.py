@@ -607,6 +607,10 @@ def analyse_snapshot(gal: Galaxy, opts: Options, out: Path, tag: str, skipped: d
         if progress is not None:
             progress.step(f"{tag}: {what}")
     half = map_half_width(gal, opts)
+    pix = 2.0 * half / opts.pixels
+    if opts.region >= pix and 2.0 * half >= 2.0 * opts.region:
+        pix = opts.region / np.floor(opts.region / pix)    # a region is whole pixels
+        half = 0.5 * opts.pixels * pix
     grid = M.MapGrid(half, opts.pixels)
     res = {"time": gal.time, "file": gal.path.name, "map_half_width": half,
            "M_gas": float(gal.gas.mass.sum()) if gal.gas is not None else 0.0,

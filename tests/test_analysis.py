@@ -1,0 +1,219 @@
+"""hydro.analysis (galaxy diagnostics) and ``hydro analyse`` against analytic answers.
+
+Bounds are set from the measured quantity's expected sampling scatter (Poisson counts,
+sample variances, regression errors), at 4-5 sigma, plus the named bias where there is one.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hydro.analysis import maps as M
+from hydro.analysis import phases as P
+from hydro.analysis import profiles as R
+from hydro.analysis import synthetic as S
+from hydro.analysis.galaxy import load
+from hydro.cli import main
+from hydro.units import G_CODE, K_B, KM, M_H
+
+
+def test_column_kernel_is_normalised():
+    q, g = M.column_kernel()
+    assert abs(np.trapezoid(2 * np.pi * q * g, q) - 1.0) < 1e-5
+    assert abs(g[0] - 3.0 / (2.0 * np.pi)) < 1e-6         # M4 central column 3 / (2 pi h^2)
+
+
+def test_column_density_of_a_known_disk():
+    m = S.DiskModel(n_gas=20000, n_star=0, R_d=1.0, h_z=0.1, seed=3)
+    p, gf, _, _ = S.disk_galaxy(m)
+    gas = p.kind == 0
+    pos, h = p.pos[gas], gf["SmoothingLength"]
+    grid = M.MapGrid(16.0, 256)                             # holds all but ~2e-6 of the mass
+    img = M.surface_density(pos[:, 0], pos[:, 1], h, p.mass[gas], grid)
+    # the map holds the mass of the particles whose support it covers, to round-off
+    inside = (np.abs(pos[:, :2]) + 2 * h[:, None] < grid.half).all(axis=1)
+    part = M.surface_density(pos[inside, 0], pos[inside, 1], h[inside], p.mass[gas][inside],
+                             grid)
+    assert part.sum() * grid.pixel ** 2 == pytest.approx(p.mass[gas][inside].sum(), rel=1e-12)
+    assert p.mass[gas][inside].sum() <= img.sum() * grid.pixel ** 2 <= m.M_gas * (1 + 1e-12)
+    # annuli 0.5 kpc wide: mean Sigma against the analytic one; scatter is Poisson
+    r = grid.radius()
+    for a in np.arange(0.5, 4.0, 0.5):
+        ring = (r >= a) & (r < a + 0.5)
+        measured = img[ring].mean()
+        area = ring.sum() * grid.pixel ** 2                  # the pixels' area
+        expected = m.annulus_mass(a, a + 0.5) / (np.pi * ((a + 0.5) ** 2 - a ** 2))
+        n_in = m.annulus_mass(a, a + 0.5) / m.M_gas * m.n_gas
+        tol = 4.0 / np.sqrt(n_in) + abs(area / (np.pi * ((a + .5) ** 2 - a ** 2)) - 1) + 0.01
+        assert abs(measured / expected - 1.0) < tol, (a, measured, expected, tol)
+
+
+def test_thermal_line_has_the_doppler_width():
+    rng = np.random.default_rng(0)
+    n = 500
+    x, y = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
+    T = 100.0
+    grid = M.MapGrid(1.5, 16)
+    cube = M.hi_cube(x, y, 0.3, np.zeros(n), np.ones(n), np.full(n, T), grid,
+                     v_range=(-8, 8), dv=0.1)
+    expected = np.sqrt(K_B * T / M_H) / KM                   # 0.908 km/s
+    assert expected == pytest.approx(0.9083, rel=1e-3)
+    _, vmean, sig = M.moments(cube)
+    good = np.isfinite(sig)
+    # the line is exactly Gaussian, channels integrate it exactly, Sheppard's correction
+    # leaves O(dv^4 / sigma^3)
+    assert np.abs(sig[good] - expected).max() < 1e-3
+    assert np.nanmax(np.abs(vmean)) < 1e-12
+    assert cube.data.sum() * grid.pixel ** 2 * cube.dv == pytest.approx(n, rel=1e-10)
+
+
+def test_dispersion_map_of_an_isotropic_gaussian_field():
+    rng = np.random.default_rng(1)
+    n, sigma, T = 40000, 6.0, 10.0
+    x, y = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
+    vz = rng.normal(0.0, sigma, n)
+    grid = M.MapGrid(0.8, 8)                                 # pixels well inside the set
+    cube = M.hi_cube(x, y, 0.05, vz, np.ones(n), np.full(n, T), grid, dv=0.5)
+    _, _, sig = M.moments(cube)
+    expected = np.sqrt(sigma ** 2 + K_B * T / M_H / KM ** 2)
+    n_eff = n * grid.pixel ** 2 / 4.0                        # particles per pixel
+    # sample variance of n_eff values: relative scatter sqrt(2 / n_eff) in sigma^2 (half
+    # that in sigma), bias -1/n_eff; the mean over the pixels averages sig.size of them
+    assert abs(np.mean(sig ** 2) / expected ** 2 - 1.0) < (5 * np.sqrt(2.0 / (n_eff * sig.size))
+                                                          + 1.0 / n_eff)
+    assert np.abs(sig / expected - 1).max() < 5 * np.sqrt(2.0 / n_eff) / 2 + 1.0 / n_eff
+
+
+def test_power_spectrum_recovers_a_power_law():
+    rng = np.random.default_rng(2)
+    n, pix, alpha = 1024, 6.0 / 1024, 2.7
+    k = np.fft.rfftfreq(n, d=pix)
+    amp = np.zeros_like(k)
+    amp[1:] = k[1:] ** (-alpha / 2)
+    # Gaussian random rows: complex normal coefficients of variance amp^2
+    F = amp[:, None] * (rng.normal(size=(k.size, n)) + 1j * rng.normal(size=(k.size, n)))
+    img = np.fft.irfft(F, n=n, axis=0)
+    kk, Pk = M.row_power_spectrum(img, pix)
+    slope, err = M.power_law_slope(kk, Pk, 1.0, 10.0)
+    # each P(k) sums n rows of |c|^2 (exponential): relative scatter 1/sqrt(n) per point
+    sel = (kk >= 1) & (kk <= 10)
+    lk = np.log10(kk[sel])
+    expected_err = (1 / np.log(10) / np.sqrt(n)) / np.sqrt(((lk - lk.mean()) ** 2).sum())
+    assert abs(slope + alpha) < 5 * expected_err
+    assert err == pytest.approx(expected_err, rel=0.5)
+
+
+def test_rotation_curve_of_circular_orbits():
+    for r_c in (0.0, 1.5):
+        m = S.DiskModel(n_gas=0, n_star=20000, sigma_star=0.0, r_c=r_c, v0=80.0, seed=4)
+        p, _, f, _ = S.disk_galaxy(m)
+        edges = np.linspace(0.2, 5.0, 13)
+        prof = R.disk_profile(p.pos, p.vel, p.mass, edges, acc=f["Acceleration"])
+        Rr = np.hypot(p.pos[:, 0], p.pos[:, 1])
+        k = np.digitize(Rr, edges) - 1
+        ok = (k >= 0) & (k < 12)
+        v_mean = np.bincount(k[ok], m.v_c(Rr[ok]), 12) / np.bincount(k[ok], None, 12)
+        assert np.allclose(prof["v_phi"], v_mean, rtol=1e-12)        # no random motions
+        assert np.allclose(prof["sigma_R"], 0.0, atol=1e-6 * 80)
+        # sqrt(<-R a_R>) of a_R = -v_c^2 / R: the rms v_c of the annulus
+        v_rms = np.sqrt(np.bincount(k[ok], m.v_c(Rr[ok]) ** 2, 12) / np.bincount(k[ok], None, 12))
+        assert np.allclose(prof["v_c_acc"], v_rms, rtol=1e-12)
+        if r_c == 0.0:
+            assert np.allclose(prof["v_c_acc"], 80.0, rtol=1e-12)
+
+
+def test_epicyclic_frequency_and_toomre_q_of_a_known_disk():
+    R_ = np.linspace(1, 5, 9)
+    assert np.allclose(R.epicyclic_frequency(R_, np.full(9, 50.0)), np.sqrt(2) * 50 / R_)
+    assert np.allclose(R.epicyclic_frequency(R_, 20.0 * R_), 2 * 20.0)   # solid body: 2 Omega
+    # particles: flat rotation (kappa = sqrt 2 v0 / R), isotropic sigma, exponential Sigma
+    m = S.DiskModel(n_gas=30000, n_star=30000, v0=60.0, sigma_gas=8.0, sigma_star=15.0,
+                    T=5000.0, seed=5)
+    p, gf, f, _ = S.disk_galaxy(m)
+    g, s = p.kind == 0, p.kind == 1
+    edges = np.linspace(0.5, 3.5, 7)
+    pg = R.disk_profile(p.pos[g], p.vel[g], p.mass[g], edges, u=gf["InternalEnergy"])
+    ps = R.disk_profile(p.pos[s], p.vel[s], p.mass[s], edges, acc=f["Acceleration"][s])
+    Q = R.toomre_profile(pg, ps, ps["v_c_acc"])
+    Rc = pg["R"]
+    kappa = np.sqrt(2) * 60.0 / Rc
+    area = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    Sg = m.annulus_mass(edges[:-1], edges[1:]) / area
+    Ss = m.annulus_mass(edges[:-1], edges[1:], gas=False) / area
+    c_s2 = K_B * 5000.0 / (m.mu * M_H) / KM ** 2
+    Qg = np.sqrt(8.0 ** 2 + c_s2) * kappa / (np.pi * G_CODE * Sg)
+    Qs = 15.0 * kappa / (3.36 * G_CODE * Ss)
+    n_in = m.annulus_mass(edges[:-1], edges[1:]) / m.M_gas * m.n_gas
+    # Sigma: Poisson 1/sqrt(N); sigma_R: 1/sqrt(2N) (the gas' c_s is exact)
+    tol = 4.0 * np.sqrt(1.0 / n_in + 0.5 / n_in)
+    assert np.all(np.abs(Q["Q_stars"] / Qs - 1) < tol), (Q["Q_stars"], Qs)
+    assert np.all(np.abs(Q["Q_gas"] / Qg - 1) < tol), (Q["Q_gas"], Qg)
+    assert R.toomre_q(10.0, 30.0, 1e7) == pytest.approx(300 / (np.pi * G_CODE * 1e7))
+
+
+def test_phase_fractions_of_a_hand_made_set():
+    T = np.array([10, 299.9, 300, 4999, 5000, 19999, 2e4, 1e6])
+    m = np.arange(1.0, 9.0)
+    f = P.phase_fractions(T, m)
+    assert f == {"cold": 3 / 36, "cool": 7 / 36, "warm": 11 / 36, "hot": 15 / 36}
+    H, en, eT, hn, hT = P.phase_diagram(np.full(8, 1.0), T, m)
+    assert H.sum() == pytest.approx(36.0) and hn.max() == 1.0 and hT.max() == 1.0
+
+
+def test_analyse_cli_on_a_synthetic_run(tmp_path, capsys):
+    run = S.write_run(tmp_path / "run", S.DiskModel(n_gas=1500, n_star=1500))
+    out = tmp_path / "out"
+    code = main(["analyse", str(run), "--out", str(out), "--pixels", "48",
+                 "--power-pixels", "64", "--snapshots", "all", "--quiet"])
+    assert code == 0
+    d = json.loads((out / "analysis.json").read_text())
+    for name in ("sfr", "sfr_distribution", "sf_density", "budget", "phases_time"):
+        assert (out / f"{name}.png").exists(), name
+    for stem in ("phase", "cuts", "hi_maps", "hi_profiles", "hi_power", "halpha", "ubv",
+                 "rotation"):
+        for i in ("0000", "0001"):
+            assert (out / f"{stem}_{i}.png").exists(), (stem, i)
+    assert d["skipped"] == {}
+    sf = d["star_formation"]
+    # every star born after t = 0 is in the log: 100 Myr of uniform ages, 1e8 Msun
+    assert sf["mass_formed"] == pytest.approx(1e8)
+    assert np.mean(sf["bins_10Myr"]["sfr"]) == pytest.approx(1.0)        # Msun / yr
+    sd = sf["sf_density"]
+    Re = np.array(sd["R_edges"])
+    in_map = np.sum(np.array(sd["time_average"]) * np.pi * (Re[1:] ** 2 - Re[:-1] ** 2))
+    assert in_map * 100e6 <= 1e8 * (1 + 1e-12)
+    snap = d["per_snapshot"]["snapshot_0001"]
+    assert snap["phases"]["fractions"]["cold"] == 1.0                    # T = 100 K
+    assert snap["HI"]["M_HI"] == pytest.approx(1e8 * 0.99 * load(run / "snapshot_0001.hdf5").X_H)
+    b = d["budget"]
+    v2 = 0.0
+    gal = load(run / "snapshot_0000.hdf5")
+    for c in (gal.gas, gal.stars):
+        v2 += 0.5 * (c.mass * ((c.vel + gal.vcentre) ** 2).sum(axis=1)).sum()
+    assert b["E_kin"][0] == pytest.approx(v2 * 1.98841e33 * 1e10, rel=1e-12)
+
+
+def test_analyse_without_stars_or_cooling_skips_and_says_so(tmp_path, capsys):
+    run = S.write_run(tmp_path / "bare", S.DiskModel(n_gas=800, n_star=0),
+                      cooling_fields=False, stars=False)
+    assert main(["analyse", str(run), "--pixels", "32", "--power-pixels", "32",
+                 "--quiet"]) == 0
+    d = json.loads((run / "analysis" / "analysis.json").read_text())
+    assert {"phase_0001.png", "halpha_0001.png", "ubv_0001.png", "sf_density.png"} <= set(
+        d["skipped"])
+    for f in ("cuts_0001.png", "hi_maps_0001.png", "rotation_0001.png", "sfr.png"):
+        assert (run / "analysis" / f).exists()
+    text = capsys.readouterr().out
+    assert "skipped ubv_0001.png: no star particles" in text
+
+
+def test_analyse_errors_are_one_line(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["analyse", str(tmp_path / "empty")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "no snapshot_NNNN.hdf5" in err
+    run = S.write_run(tmp_path / "r", S.DiskModel(n_gas=300, n_star=300), times=(10.0,))
+    assert main(["analyse", str(run), "--snapshots", "7"]) == 2
+    assert "no snapshot '7'" in capsys.readouterr().err
