@@ -217,3 +217,29 @@ def test_analyse_errors_are_one_line(tmp_path, capsys):
     run = S.write_run(tmp_path / "r", S.DiskModel(n_gas=300, n_star=300), times=(10.0,))
     assert main(["analyse", str(run), "--snapshots", "7"]) == 2
     assert "no snapshot '7'" in capsys.readouterr().err
+
+
+def test_star_positions_come_from_the_first_snapshot_holding_the_star(tmp_path):
+    from hydro.analysis.galaxy import star_first_positions
+    from hydro.particles import Particles
+    from hydro.snapshot import write_snapshot
+    from hydro.units import CODE
+    for i, shift in enumerate((0.0, 1.0)):
+        n = 2 + i                                             # star 12 is born in between
+        p = Particles(np.array([[1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]])[:n] + shift, 0.0,
+                      1.0, 1.0, 1, [10, 11, 12][:n])
+        write_snapshot(tmp_path / f"snapshot_{i:04d}.hdf5", p, float(i), None, CODE)
+    ids, pos = star_first_positions(sorted(tmp_path.glob("*.hdf5")), centre=np.zeros(3))
+    assert ids.tolist() == [10, 11, 12]
+    assert pos[:, 0].tolist() == [1.0, 2.0, 4.0]
+
+
+def test_without_an_event_log_the_stars_birth_times_give_the_sfr(tmp_path):
+    run = S.write_run(tmp_path / "run", S.DiskModel(n_gas=400, n_star=1000, age_max=100.0),
+                      times=(0.0, 100.0))
+    (run / "star_formation_events.csv").unlink()
+    assert main(["analyse", str(run), "--pixels", "32", "--power-pixels", "32",
+                 "--quiet"]) == 0
+    sf = json.loads((run / "analysis" / "analysis.json").read_text())["star_formation"]
+    assert sf["source"].startswith("no event log")
+    assert sf["mass_formed"] == pytest.approx(1e8)          # every star born after t = 0

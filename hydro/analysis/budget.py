@@ -30,7 +30,7 @@ _ERG = MSUN * KM ** 2          # erg per Msun (km/s)^2
 def snapshot_budget(gal: Galaxy) -> dict:
     """The module docstring's quantities of one snapshot (W_self, W_halo: NaN / 0 where the
     run has no self-gravity / halo)."""
-    comps = [c for c in (gal.gas, gal.stars) if c is not None]
+    comps = [c for c in (gal.gas, gal.stars, gal.dark) if c is not None]
     m = np.concatenate([c.mass for c in comps])
     v = np.vstack([c.vel for c in comps]) + gal.vcentre
     x = np.vstack([c.pos for c in comps])

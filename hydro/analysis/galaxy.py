@@ -32,7 +32,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..particles import GAS, STAR
+from ..particles import DARK, GAS, STAR
 from ..schema import InputError
 from ..snapshot import open_snapshot
 from ..units import KM, KPC, M_H, MSUN, MYR, UnitSystem
@@ -71,6 +71,7 @@ class Galaxy:
     X_H: float
     Z_ssp: float
     notes: list = field(default_factory=list)
+    dark: Component | None = None    # a live dark halo (PartType1), if any
 
     # gas shortcuts (None where absent)
     def g(self, name):
@@ -142,7 +143,7 @@ def load(path) -> Galaxy:
         gal.centre = (mass[:, None] * pos).sum(axis=0) / mass.sum()
     gal.vcentre = (mass[:, None] * vel).sum(axis=0) / max(mass.sum(), 1e-300)
     acc = p.fields.get("Acceleration")
-    for kind, attr in ((GAS, "gas"), (STAR, "stars")):
+    for kind, attr in ((GAS, "gas"), (STAR, "stars"), (DARK, "dark")):
         s = p.kind == kind
         if not s.any():
             continue

@@ -139,10 +139,11 @@ def _num(v):
 
 
 # --------------------------------------------------------------------- run-level parts
-def star_formation_events(run_dir, paths, gal_last: Galaxy, t_end):
+def star_formation_events(run_dir, paths, gal_last: Galaxy, t_end, t_first=0.0):
     """(t [Myr], m [Msun], R [kpc], source) of the star-formation events: from the event log
     (times, masses) with each star's position in the first snapshot holding it; without a
-    log, the stars of the last snapshot with a BirthTime after the first snapshot."""
+    log, the stars of the last snapshot born after the first snapshot (t_first [Myr]; the
+    initial stars are older)."""
     ev = eventlog.read(Path(run_dir) / EVENT_LOG)
     centre = gal_last.centre if halo_effect(gal_last) is not None else None
     if ev:
@@ -166,17 +167,18 @@ def star_formation_events(run_dir, paths, gal_last: Galaxy, t_end):
     if st is None:
         return np.zeros(0), np.zeros(0), np.zeros(0), "no event log and no stars"
     b = st.extra["birth"]
-    new = np.isfinite(b) & (b >= 0.0) & (b <= t_end)
+    new = np.isfinite(b) & (b > t_first) & (b <= t_end)
     return (b[new], st.mass[new], np.hypot(*st.pos[new, :2].T),
             "no event log: BirthTime, masses and positions of the stars in the last snapshot")
 
 
-def sfr_part(run_dir, paths, gal_last, t_end, opts, out, numbers, skipped, R_max):
+def sfr_part(run_dir, paths, gal_last, t_end, opts, out, numbers, skipped, R_max,
+             t_first=0.0):
     plt = _plt()
     name = _run_name(gal_last)
     h10 = run_sfr_history(run_dir, t_end, gal_last.units, 10.0)
     h2 = run_sfr_history(run_dir, t_end, gal_last.units, 2.0)
-    t, m, Rb, src = star_formation_events(run_dir, paths, gal_last, t_end)
+    t, m, Rb, src = star_formation_events(run_dir, paths, gal_last, t_end, t_first)
     if not (Path(run_dir) / EVENT_LOG).exists() and t.size:       # the stars' BirthTime
         h10 = sfr_history(t, m, 10.0, t_end)
         h2 = sfr_history(t, m, 2.0, t_end)
@@ -403,30 +405,41 @@ def hi_part(gal, grid, opts, tag, out, skipped):
     region = min(opts.region, grid.half)
     spectra, centres, side = M.line_profiles(cube, region)
     widths = M.profile_width(spectra, cube.v)
+    col = spectra.sum(axis=-1) * cube.dv                     # mean Sigma_HI of each square
+    seen = col > 1e-3 * col.max() if col.size and col.max() > 0 else np.zeros(col.shape, bool)
+    # the figure: the central (up to) 12 x 12 squares, each profile scaled to its peak
     nb = len(centres)
+    c0 = max((nb - 12) // 2, 0)
+    sub = slice(c0, min(c0 + 12, nb))
+    sp, shown = spectra[sub, sub], seen[sub, sub]
+    ns = sp.shape[0]
     fig, ax = plt.subplots(figsize=(7, 7))
-    smax = spectra.max() if spectra.size and spectra.max() > 0 else 1.0
     vlo, vhi = cube.v[0], cube.v[-1]
-    x0 = -grid.half
-    for i in range(nb):
-        for j in range(nb):
-            sp = spectra[i, j]
-            if sp.max() <= 0:
-                continue
-            ax.plot(x0 + side * (i + 0.05 + 0.9 * (cube.v - vlo) / (vhi - vlo)),
-                    x0 + side * (j + 0.05 + 0.9 * sp / smax), lw=0.6, color="k")
-    ax.set_xlim(-grid.half, -grid.half + nb * side)
-    ax.set_ylim(-grid.half, -grid.half + nb * side)
+    x0 = centres[sub][0] - 0.5 * side if ns else -grid.half
+    if shown.any():
+        ii, jj = np.meshgrid(np.arange(ns), np.arange(ns), indexing="ij")
+        vx = (0.05 + 0.9 * (cube.v - vlo) / max(vhi - vlo, 1e-300))[None, :]
+        peak = sp[shown].max(axis=-1, keepdims=True)
+        X = x0 + side * (ii[shown][:, None] + vx)
+        Y = x0 + side * (jj[shown][:, None] + 0.05 + 0.9 * sp[shown] / peak)
+        pad = np.full((X.shape[0], 1), np.nan)
+        ax.plot(np.hstack([X, pad]).ravel(), np.hstack([Y, pad]).ravel(), lw=0.7, color="k")
+        for q in range(ns + 1):
+            ax.axvline(x0 + q * side, color="0.85", lw=0.5)
+            ax.axhline(x0 + q * side, color="0.85", lw=0.5)
+    ax.set_xlim(x0, x0 + max(ns, 1) * side)
+    ax.set_ylim(x0, x0 + max(ns, 1) * side)
     ax.set_xlabel("x [kpc]")
     ax.set_ylabel("y [kpc]")
-    ax.set_title(_title(f"HI line profiles over {side * 1e3:.0f} pc squares "
-                        f"(v {vlo:.0f} to {vhi:.0f} km/s per box)", gal), fontsize=9)
+    ax.set_title(_title(f"HI line profiles averaged over {side * 1e3:.0f} pc squares (each "
+                        f"to its peak; v {vlo:.0f} to {vhi:.0f} km/s)", gal), fontsize=9)
     fig.tight_layout()
     _save(fig, out / f"hi_profiles_{tag}.png")
-    wv = widths[np.isfinite(widths)]
+    wv = widths[seen & np.isfinite(widths)]
     res["profiles"] = {"region_kpc": float(side), "regions": int(wv.size),
                        "width_percentiles_10_50_90": _finite(np.percentile(wv, [10, 50, 90]))
-                       if wv.size else None}
+                       if wv.size else None,
+                       "regions_are": "squares with a mean HI column > 1e-3 of the largest"}
     # power spectrum (Fig. 3.7)
     box = min(opts.power_box, 2 * grid.half)
     pg = M.MapGrid(0.5 * box, opts.power_pixels)
@@ -716,7 +729,7 @@ def analyse_run(run_dir, opts: Options | None = None, out=None, quiet=False) -> 
                "snapshots": [p.name for p in chosen], "t_last": last.time,
                "options": asdict(opts), "notes": list(dict.fromkeys(last.notes))}
     R_max = map_half_width(last, opts)
-    sfr_part(run_dir, paths, last, last.time, opts, out, numbers, skipped, R_max)
+    sfr_part(run_dir, paths, last, last.time, opts, out, numbers, skipped, R_max, times[0])
     budget_part(rows, fracs, _run_name(last), out, numbers)
     if fracs and len(fracs) == len(times):
         numbers["phases_time"] = {"time": times, **{ph: [f[ph] for f in fracs]
