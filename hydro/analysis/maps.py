@@ -132,26 +132,6 @@ def _pixel_weights(xp, yp, hp, lo, pix, n, gtab, dq, ii, jj, ww):
 
 
 @njit(cache=True)
-def _deposit(x, y, h, w, lo, pix, n, gtab, dq, out):
-    cap = 1024
-    ii, jj, ww = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
-    hi = lo + n * pix
-    for p in range(x.size):
-        if w[p] == 0.0:
-            continue
-        H = 2.0 * h[p]
-        if x[p] + H < lo or x[p] - H > hi or y[p] + H < lo or y[p] - H > hi:
-            continue
-        cnt = _pixel_weights(x[p], y[p], h[p], lo, pix, n, gtab, dq, ii, jj, ww)
-        if cnt < 0:
-            cap = 2 * ii[0]
-            ii, jj, ww = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
-            cnt = _pixel_weights(x[p], y[p], h[p], lo, pix, n, gtab, dq, ii, jj, ww)
-        for c in range(cnt):
-            out[ii[c], jj[c]] += w[p] * ww[c]
-
-
-@njit(cache=True)
 def _deposit_cube(x, y, h, vz, sig, w, lo, pix, n, v0, dv, nv, gtab, dq, out):
     cap = 1024
     ii, jj, ww = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
@@ -204,9 +184,11 @@ def surface_density(x, y, h, weights, grid: MapGrid) -> np.ndarray:
     weights: Sigma [Msun kpc^-2]; image.sum() * grid.pixel**2 is the mass the map covers."""
     x, y, h, w = _arrays(x, y, h, weights)
     q, g = column_kernel()
-    out = np.zeros((grid.n, grid.n))
-    _deposit(x, y, h, w, -grid.half, grid.pixel, grid.n, g, q[1] - q[0], out)
-    return out / grid.pixel ** 2
+    out = np.zeros((grid.n, grid.n, 1))                   # a cube of one channel, no lines
+    zero = np.zeros_like(x)
+    _deposit_cube(x, y, h, zero, zero, w, -grid.half, grid.pixel, grid.n, -1.0, 2.0, 1, g,
+                  q[1] - q[0], out)
+    return out[:, :, 0] / grid.pixel ** 2
 
 
 def thermal_width(T) -> np.ndarray:

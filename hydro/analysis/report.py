@@ -129,6 +129,14 @@ def _log_image(ax, img, grid, label, vmin=None, cmap="viridis"):
     ax.set_ylabel("y [kpc]")
 
 
+def _label(ax, xlabel, ylabel, title, fontsize=None, legend=False):
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=fontsize)
+    if legend:
+        ax.legend(fontsize=legend if not isinstance(legend, bool) else None)
+
+
 def _finite(a):
     a = np.asarray(a, float)
     return [None if not np.isfinite(v) else float(v) for v in a.ravel()]
@@ -260,27 +268,23 @@ def budget_part(rows, fracs, name, out, numbers):
         if np.isfinite(s[k]).any() and np.nanmax(np.abs(s[k])) > 0:
             a1.plot(t, s[k], ".-" if k == "drift" else "-", label=k)
     a1.set_yscale("symlog", linthresh=max(np.nanmax(np.abs(s["E_th"])) * 1e-3, 1e40))
-    a1.set_xlabel("t [Myr]")
-    a1.set_ylabel("energy [erg]")
-    a1.legend(fontsize=7)
-    a1.set_title(_title("energy budget (drift = E - E0 - injected + radiated + SF)", name,
-                        t[-1]))
+    _label(a1, "t [Myr]", "energy [erg]",
+           _title("energy budget (drift = E - E0 - injected + radiated + SF)", name, t[-1]),
+           legend=7)
     a2.plot(t, s["p_rel"], label="|sum m v| / sum m |v|")
-    a2.set_xlabel("t [Myr]")
-    a2.set_ylabel("relative momentum")
-    a2.legend()
-    a2.set_title(_title("momentum budget", name, t[-1]))
+    _label(a2, "t [Myr]", "relative momentum", _title("momentum budget", name, t[-1]),
+           legend=True)
     fig.tight_layout()
     _save(fig, out / "budget.png")
     numbers["budget"] = {k: _finite(v) for k, v in s.items()}
     if fracs:
         fig, ax = plt.subplots(figsize=(6, 4))
+        tf = [f["time"] for f in fracs]
         for ph, _, _ in P.PHASES:
-            ax.plot(t[:len(fracs)], [f.get(ph, np.nan) for f in fracs], label=ph)
-        ax.set_xlabel("t [Myr]")
-        ax.set_ylabel("gas mass fraction")
-        ax.legend()
-        ax.set_title(_title("gas phases: <300 K, 300-5000 K, 5000-2e4 K, hotter", name, t[-1]))
+            ax.plot(tf, [f[ph] for f in fracs], label=ph)
+        _label(ax, "t [Myr]", "gas mass fraction",
+               _title("gas phases: <300 K, 300-5000 K, 5000-2e4 K, hotter", name, t[-1]),
+               legend=True)
         fig.tight_layout()
         _save(fig, out / "phases_time.png")
 
@@ -718,7 +722,7 @@ def analyse_run(run_dir, opts: Options | None = None, out=None, quiet=False) -> 
         gal = load(path)
         rows.append(B.snapshot_budget(gal))
         if gal.gas is not None and gal.g("T") is not None:
-            fracs.append(P.phase_fractions(gal.g("T"), gal.gas.mass))
+            fracs.append({"time": gal.time, **P.phase_fractions(gal.g("T"), gal.gas.mass)})
         times.append(gal.time)
         progress.step(f"{path.name}: budget")
         if path in chosen:
@@ -731,9 +735,8 @@ def analyse_run(run_dir, opts: Options | None = None, out=None, quiet=False) -> 
     R_max = map_half_width(last, opts)
     sfr_part(run_dir, paths, last, last.time, opts, out, numbers, skipped, R_max, times[0])
     budget_part(rows, fracs, _run_name(last), out, numbers)
-    if fracs and len(fracs) == len(times):
-        numbers["phases_time"] = {"time": times, **{ph: [f[ph] for f in fracs]
-                                                    for ph, _, _ in P.PHASES}}
+    if fracs:
+        numbers["phases_time"] = {k: [f[k] for f in fracs] for k in fracs[0]}
     progress.step("star formation and budget")
     numbers["per_snapshot"] = per
     numbers["skipped"] = skipped
