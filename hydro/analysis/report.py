@@ -5,11 +5,12 @@ Of the whole run (all snapshots and the star-formation event log):
 
     sfr.png               SFR(t) in 10 Myr and 2 Myr bins (seed Figs 4.4, 5.3), and the
                           run.log's SFR
-    sfr_distribution.png  histogram of SFR / <SFR> of the 10 Myr bins after --transient
-                          (seed Fig. 4.6)
-    sf_density.png        azimuthally averaged SF surface density against (R, t) and its
-                          time average against R (Figs 4.4, 4.5); positions: each star's in
-                          the first snapshot that holds it (the event log has none)
+    sfr_distribution.png  histogram of SFR / <SFR> of the 10 Myr bins (2 Myr for runs
+                          shorter than 200 Myr) after --transient (seed Fig. 4.6)
+    sf_density.png        azimuthally averaged SF surface density against (R, t) (10 Myr
+                          bins, 2 Myr for runs shorter than 200 Myr) and its time average
+                          against R (Figs 4.4, 4.5); positions: each star's in the first
+                          snapshot that holds it (the event log has none)
     budget.png            energies (kinetic, thermal, self-gravity, halo; radiated,
                           injected) and the conservation drift, momentum against t
     phases_time.png       gas mass fractions by phase against t
@@ -207,31 +208,31 @@ def sfr_part(run_dir, paths, gal_last, t_end, opts, out, numbers, skipped, R_max
     ax.set_title(_title("star-formation rate from the event log", name, t_end))
     fig.tight_layout()
     _save(fig, out / "sfr.png")
-    # SFR / <SFR> (Fig. 4.6)
-    e, s = h10
-    keep = e[:-1] >= opts.transient
-    s = s[keep]
+    # SFR / <SFR> (Fig. 4.6); 10 Myr bins (2 Myr for runs shorter than 200 Myr)
+    bin_myr = 10.0 if t_end >= 200.0 else 2.0
+    e, s = h10 if bin_myr == 10.0 else h2
+    s = s[e[:-1] >= opts.transient]
     if s.size >= 3 and s.mean() > 0:
         ratio = s / s.mean()
         res["ratio"] = {"mean_sfr": float(s.mean()), "min": float(ratio.min()),
                         "max": float(ratio.max()), "std": float(ratio.std()),
                         "within_factor_3": float(np.mean((ratio > 1 / 3) & (ratio < 3))),
-                        "bins": int(s.size), "after_myr": opts.transient}
+                        "bins": int(s.size), "bin_myr": bin_myr, "after_myr": opts.transient}
         fig, ax = plt.subplots(figsize=(5, 4))
         ax.hist(ratio, bins=np.linspace(0, max(4.0, ratio.max() * 1.05), 21))
-        ax.set_xlabel("SFR / <SFR> (10 Myr bins)")
-        ax.set_ylabel("bins")
-        ax.set_title(_title(f"SFR / <SFR>, <SFR> = {s.mean():.3g} Msun/yr", name, t_end))
+        _label(ax, f"SFR / <SFR> ({bin_myr:g} Myr bins)", "bins",
+               _title(f"SFR / <SFR>, <SFR> = {s.mean():.3g} Msun/yr", name, t_end))
         fig.tight_layout()
         _save(fig, out / "sfr_distribution.png")
     else:
-        skipped["sfr_distribution.png"] = (f"{s.size} SFR bins after {opts.transient} Myr "
-                                           "with mean > 0 (need >= 3 with stars formed)")
+        skipped["sfr_distribution.png"] = (f"{s.size} SFR bins of {bin_myr:g} Myr after "
+                                           f"{opts.transient} Myr (need >= 3 and stars formed)")
     # SF density against (R, t) and R
     ok = np.isfinite(Rb)
     if ok.any() and t_end > 0:
         Re = np.linspace(0.0, R_max, opts.radial_bins + 1)
-        te = h10[0] if h10[0].size > 1 else np.array([0.0, t_end])
+        te = (h10 if t_end >= 200.0 else h2)[0]          # 2 Myr bins for short runs
+        te = te if te.size > 1 else np.array([0.0, t_end])
         img = R.sf_density_rt(Rb[ok], t[ok], m[ok], Re, te)
         avg = (img * np.diff(te)[None, :]).sum(axis=1) / (te[-1] - te[0])
         res["sf_density"] = {"R_edges": _finite(Re), "t_edges": _finite(te),
@@ -346,8 +347,10 @@ def cuts_figure(gal, grid, tag, out):
                 continue
             ax = axs[r, c]
             with np.errstate(divide="ignore", invalid="ignore"):
-                im = ax.imshow(np.log10(np.where(img > 0, img, np.nan)).T, origin="lower",
-                               extent=ext, cmap=cmap)
+                li = np.log10(np.where(img > 0, img, np.nan))
+                top = np.nanmax(li) if np.isfinite(li).any() else 0.0
+                im = ax.imshow(li.T, origin="lower", extent=ext, cmap=cmap,
+                               vmin=max(np.nanmin(li), top - 6) if c == 0 else None)
             plt.colorbar(im, ax=ax, label=what, shrink=0.85)
             ax.set_xlabel(f"{xl} [kpc]")
             ax.set_ylabel(f"{yl} [kpc]")
