@@ -163,7 +163,8 @@ def test_phase_fractions_of_a_hand_made_set():
 
 
 def test_analyse_cli_on_a_synthetic_run(tmp_path, capsys):
-    run = S.write_run(tmp_path / "run", S.DiskModel(n_gas=1500, n_star=1500))
+    halo = {"profile": "nfw", "rho_s": 1e7, "r_s": 5.0}      # Msun kpc^-3, kpc
+    run = S.write_run(tmp_path / "run", S.DiskModel(n_gas=1500, n_star=1500, halo=halo))
     out = tmp_path / "out"
     code = main(["analyse", str(run), "--out", str(out), "--pixels", "48",
                  "--power-pixels", "64", "--snapshots", "all", "--quiet"])
@@ -193,6 +194,11 @@ def test_analyse_cli_on_a_synthetic_run(tmp_path, capsys):
     for c in (gal.gas, gal.stars):
         v2 += 0.5 * (c.mass * ((c.vel + gal.vcentre) ** 2).sum(axis=1)).sum()
     assert b["E_kin"][0] == pytest.approx(v2 * 1.98841e33 * 1e10, rel=1e-12)
+    from hydro.gravity import NFW
+    r = np.sqrt((np.vstack([gal.gas.pos, gal.stars.pos]) ** 2).sum(axis=1))
+    mass = np.concatenate([gal.gas.mass, gal.stars.mass])
+    W = (mass * NFW(1e7, 5.0).potential(r)).sum() * 1.98841e33 * 1e10
+    assert b["W_halo"][0] == pytest.approx(W, rel=1e-12)
 
 
 def test_analyse_without_stars_or_cooling_skips_and_says_so(tmp_path, capsys):

@@ -46,6 +46,7 @@ class DiskModel:
     age_max: float = 100.0
     mu: float = 1.3                  # for u = k T / ((gamma - 1) mu m_H)
     seed: int = 0
+    halo: dict | None = None         # a static halo's parameters (effects.halo, code units)
 
     def v_c(self, R):
         """The rotation curve [km/s] at R [kpc]."""
@@ -106,7 +107,8 @@ def disk_galaxy(model: DiskModel | None = None, t: float = 100.0):
     fields = {"Acceleration": np.vstack([ga, sa])}
     state = {"Simulation": {"effects": [
         {"name": "cooling", "model": "D", "Z": 0.2, "abundances": "solar"},
-        {"name": "star_formation"}, {"name": "uv_field", "Z": 0.004}]},
+        {"name": "star_formation"}, {"name": "uv_field", "Z": 0.004}]
+        + ([{"name": "halo", **m.halo}] if m.halo else [])},
         "Effects": {"cooling": {"radiated": 0.0}}}
     return p, gas_fields, fields, state
 
@@ -126,7 +128,8 @@ def write_run(run_dir, model: DiskModel | None = None, times=(50.0, 100.0),
     if not cooling_fields:
         for k in ("Temperature", "ElectronFraction"):
             p.fields.pop(k)
-        state["Simulation"]["effects"] = []
+        state["Simulation"]["effects"] = [e for e in state["Simulation"]["effects"]
+                                          if e["name"] == "halo"]
     birth = p.fields["BirthTime"] * CODE.time / MYR
     for i, t in enumerate(times):
         keep = ~(birth > t)                                   # gas (NaN) and stars born
