@@ -9,13 +9,13 @@ Per snapshot, in erg (momenta in Msun km/s, angular momentum in Msun kpc km/s):
     radiated, injected, sf_removed: the cooling, feedback and star-formation effects'
             running totals (/State Effects): energy radiated (+) by cooling, injected by
             feedback, and the thermal energy of the gas turned into stars
-    E       = E_kin + E_th + W_self + W_halo
+    E_pp    = the energy held by live pressure particles (PP feedback: PartType5 PPEnergy)
+    E       = E_kin + E_th + W_self + W_halo + E_pp
     drift   = (E - E_0) - (injected - radiated - sf_removed) + (the same at the first
               snapshot): zero for exact conservation (the runs' own bookkeeping,
               Simulation.energy)
 
-The energy held by live pressure particles (PP feedback) is not in snapshots and is left out
-(its share shows in the drift); p = sum m v, L_z = sum m (x v_y - y v_x) about the centre.
+p = sum m v, L_z = sum m (x v_y - y v_x) about the centre.
 """
 from __future__ import annotations
 
@@ -52,7 +52,9 @@ def snapshot_budget(gal: Galaxy) -> dict:
     out["radiated"] = float(eff.get("cooling", {}).get("radiated", 0.0)) * E_unit
     out["injected"] = float(eff.get("feedback", {}).get("injected", 0.0)) * E_unit
     out["sf_removed"] = float(eff.get("star_formation", {}).get("removed", 0.0)) * E_unit
-    out["E"] = out["E_kin"] + out["E_th"] + np.nan_to_num(out["W_self"]) + out["W_halo"]
+    out["E_pp"] = gal.pp_energy
+    out["E"] = (out["E_kin"] + out["E_th"] + np.nan_to_num(out["W_self"]) + out["W_halo"]
+                + out["E_pp"])
     p = (m[:, None] * v).sum(axis=0)
     out["p"] = p.tolist()
     out["p_abs"] = float(np.sqrt((p * p).sum()))
@@ -63,13 +65,15 @@ def snapshot_budget(gal: Galaxy) -> dict:
 
 def budget_series(rows: list[dict]) -> dict:
     """{quantity: array over the snapshots} of :func:`snapshot_budget` rows, with the drift
-    (module docstring) and the relative drift |drift| / max(|E_kin|, |E_th|, |W|) added."""
+    (module docstring), the relative drift |drift| / max(|E_kin|, |E_th|, |W_self|, |W_halo|,
+    E_pp, injected, radiated) and p_rel = |p| / sum m |v| added."""
     keys = [k for k in rows[0] if k != "p"]
     s = {k: np.array([r[k] for r in rows], float) for k in keys}
     change = s["injected"] - s["radiated"] - s["sf_removed"]
     s["drift"] = (s["E"] - s["E"][0]) - (change - change[0])
     scale = np.nanmax(np.abs(np.vstack([s["E_kin"], s["E_th"], np.nan_to_num(s["W_self"]),
-                                        s["W_halo"]])), axis=0)
+                                        s["W_halo"], s["E_pp"], s["injected"],
+                                        s["radiated"]])), axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         s["drift_rel"] = np.abs(s["drift"]) / scale
         s["p_rel"] = s["p_abs"] / s["p_scale"]

@@ -72,6 +72,7 @@ class Galaxy:
     Z_ssp: float
     notes: list = field(default_factory=list)
     dark: Component | None = None    # a live dark halo (PartType1), if any
+    pp_energy: float = 0.0           # energy held by live pressure particles [erg]
 
     # gas shortcuts (None where absent)
     def g(self, name):
@@ -162,6 +163,7 @@ def load(path) -> Galaxy:
                 notes.append(f"{unknown} of {s.sum()} stars have no BirthTime (age unknown): "
                              "left out of the stellar light")
         setattr(gal, attr, comp)
+    gal.pp_energy = _pp_energy(path) * units.energy
     if gal.gas is None and gal.stars is None:
         raise InputError(f"{path}: no gas and no star particles; nothing to analyse")
     gal.X_H, note = hydrogen_fraction(eff)
@@ -195,6 +197,15 @@ def load(path) -> Galaxy:
             notes.append("no Temperature field (no cooling): phase diagrams, phase fractions, "
                          "the temperature cut and thermal line widths are skipped")
     return gal
+
+
+def _pp_energy(path) -> float:
+    """Sum of the PPEnergy [code units] of the derived PartType5 group (PP feedback's live
+    pressure particles, hydro.effects.feedback), 0 without one."""
+    import h5py
+    with h5py.File(path, "r") as f:
+        g = f.get("PartType5")
+        return float(g["PPEnergy"][...].sum()) if g is not None and "PPEnergy" in g else 0.0
 
 
 def snapshot_paths(run_dir) -> list[Path]:

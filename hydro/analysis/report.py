@@ -259,15 +259,18 @@ def sfr_part(run_dir, paths, gal_last, t_end, opts, out, numbers, skipped, R_max
     numbers["star_formation"] = res
 
 
-def budget_part(rows, fracs, name, out, numbers):
+def budget_part(rows, fracs, name, out, numbers, run_dir=None, units=None):
     plt = _plt()
     s = B.budget_series(rows)
     t = s["time"]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
-    for k in ("E_kin", "E_th", "W_self", "W_halo", "E", "radiated", "injected", "sf_removed",
-              "drift"):
+    for k in ("E_kin", "E_th", "W_self", "W_halo", "E_pp", "E", "radiated", "injected",
+              "sf_removed", "drift"):
         if np.isfinite(s[k]).any() and np.nanmax(np.abs(s[k])) > 0:
             a1.plot(t, s[k], ".-" if k == "drift" else "-", label=k)
+    log = log_series(run_dir) if run_dir is not None else {}
+    if units is not None and "E_feedback" in log:              # between the snapshots
+        a1.plot(log["t"], log["E_feedback"] * units.energy, lw=0.5, label="run.log E_feedback")
     a1.set_yscale("symlog", linthresh=max(np.nanmax(np.abs(s["E_th"])) * 1e-3, 1e40))
     _label(a1, "t [Myr]", "energy [erg]",
            _title("energy budget (drift = E - E0 - injected + radiated + SF)", name, t[-1]),
@@ -737,7 +740,7 @@ def analyse_run(run_dir, opts: Options | None = None, out=None, quiet=False) -> 
                "options": asdict(opts), "notes": list(dict.fromkeys(last.notes))}
     R_max = map_half_width(last, opts)
     sfr_part(run_dir, paths, last, last.time, opts, out, numbers, skipped, R_max, times[0])
-    budget_part(rows, fracs, _run_name(last), out, numbers)
+    budget_part(rows, fracs, _run_name(last), out, numbers, run_dir, last.units)
     if fracs:
         numbers["phases_time"] = {k: [f[k] for f in fracs] for k in fracs[0]}
     progress.step("star formation and budget")
