@@ -209,6 +209,12 @@ def test_analyse_without_stars_or_cooling_skips_and_says_so(tmp_path, capsys):
     d = json.loads((run / "analysis" / "analysis.json").read_text())
     assert {"phase_0001.png", "halpha_0001.png", "ubv_0001.png", "sf_density.png"} <= set(
         d["skipped"])
+    ionised = S.write_run(tmp_path / "ionised", S.DiskModel(n_gas=500, n_star=300, x_e=1.2))
+    assert main(["analyse", str(ionised), "--pixels", "32", "--power-pixels", "32",
+                 "--quiet"]) == 0
+    d = json.loads((ionised / "analysis" / "analysis.json").read_text())
+    assert d["skipped"]["hi_maps_0001.png"] == "no neutral gas (x_e >= 1 everywhere)"
+    assert (ionised / "analysis" / "halpha_0001.png").exists()            # the map alone
     for f in ("cuts_0001.png", "hi_maps_0001.png", "rotation_0001.png", "sfr.png"):
         assert (run / "analysis" / f).exists()
     text = capsys.readouterr().out

@@ -302,7 +302,8 @@ def map_half_width(gal: Galaxy, opts: Options) -> float:
     Rc = np.hypot(c.pos[:, 0], c.pos[:, 1])
     o = np.argsort(Rc)
     cum = np.cumsum(c.mass[o])
-    return 1.1 * float(Rc[o][np.searchsorted(cum, 0.99 * cum[-1])])
+    half = 1.1 * float(Rc[o][np.searchsorted(cum, 0.99 * cum[-1])])
+    return half if half > 0 else 1.0             # all on the axis: a 1 kpc map
 
 
 def phase_figure(gal, tag, out):
@@ -488,37 +489,41 @@ def stellar_light(gal):
 
 
 def halpha_figure(gal, grid, known, light, N, sig, tag, out):
+    """The "H-alpha" map and, with an HI map N [cm^-2] and dispersion map sig [km/s] of the
+    same grid (None: no neutral gas), the pixel scatter against them (Figs 3.8, 3.9)."""
     plt = _plt()
     st = gal.stars
     x, y = st.pos[known, 0], st.pos[known, 1]
     Ha = M.point_maps(x, y, {"N_Lyc": light["N_Lyc"]}, grid)["N_Lyc"]      # s^-1 kpc^-2
-    fig, axs = plt.subplots(1, 3, figsize=(15, 4.5))
+    fig, axs = plt.subplots(1, 3 if N is not None else 1, figsize=(15 if N is not None else 5.5,
+                                                                   4.5), squeeze=False)
+    axs = axs[0]
     _log_image(axs[0], Ha, grid, "log N_Lyc [photons s^-1 kpc^-2]", cmap="Reds")
     axs[0].set_title(_title("'H-alpha': projected ionising photons of the stars", gal),
                      fontsize=9)
     bright = Ha > 1e-3 * Ha.max() if Ha.max() > 0 else np.zeros_like(Ha, bool)
-    floor = Ha[Ha > 0].min() * 0.3 if (Ha > 0).any() else 1.0
-    hav = np.where(Ha > 0, Ha, floor)
-    have = N > 0
-    axs[1].loglog(N[have], hav[have], ".", ms=2)
-    axs[1].set_xlim(left=max(N.max() * 1e-5, 1e16) if have.any() else None)
-    axs[1].set_xlabel("N_HI [cm^-2]")
-    axs[1].set_ylabel("N_Lyc [s^-1 kpc^-2] (none: at the floor)")
-    axs[1].set_title(_title("HI column against 'H-alpha' (pixels)", gal), fontsize=9)
-    fin = have & np.isfinite(sig)
-    axs[2].semilogy(sig[fin], hav[fin], ".", ms=2)
-    axs[2].set_xlabel("sigma_los [km/s]")
-    axs[2].set_ylabel("N_Lyc [s^-1 kpc^-2]")
-    axs[2].set_title(_title("HI dispersion against 'H-alpha' (pixels)", gal), fontsize=9)
+    res = {"N_Lyc_total": float(light["N_Lyc"].sum()), "bright_pixels": int(bright.sum()),
+           "bright_means": "pixels above 1e-3 of the brightest"}
+    if N is not None:
+        floor = Ha[Ha > 0].min() * 0.3 if (Ha > 0).any() else 1.0
+        hav = np.where(Ha > 0, Ha, floor)
+        have = N > 0
+        axs[1].loglog(N[have], hav[have], ".", ms=2)
+        axs[1].set_xlim(left=max(N.max() * 1e-5, 1e16) if have.any() else None)
+        _label(axs[1], "N_HI [cm^-2]", "N_Lyc [s^-1 kpc^-2] (none: at the floor)",
+               _title("HI column against 'H-alpha' (pixels)", gal), fontsize=9)
+        fin = have & np.isfinite(sig)
+        axs[2].semilogy(sig[fin], hav[fin], ".", ms=2)
+        _label(axs[2], "sigma_los [km/s]", "N_Lyc [s^-1 kpc^-2]",
+               _title("HI dispersion against 'H-alpha' (pixels)", gal), fontsize=9)
+        hb = bright & have
+        res["N_HI_of_bright_pixels_5_50"] = (_finite(np.percentile(N[hb], [5, 50]))
+                                             if hb.any() else None)
+        res["sigma_of_bright_pixels_95"] = (_num(np.nanpercentile(sig[hb], 95))
+                                            if (hb & np.isfinite(sig)).any() else None)
     fig.tight_layout()
     _save(fig, out / f"halpha_{tag}.png")
-    hb = bright & have
-    return {"N_Lyc_total": float(light["N_Lyc"].sum()),
-            "bright_pixels": int(bright.sum()),
-            "N_HI_of_bright_pixels_5_50": (_finite(np.percentile(N[hb], [5, 50]))
-                                           if hb.any() else None),
-            "sigma_of_bright_pixels_95": (_num(np.nanpercentile(sig[hb], 95))
-                                          if (hb & np.isfinite(sig)).any() else None)}
+    return res
 
 
 def ubv_figure(gal, grid, known, light, opts, tag, out):
@@ -642,10 +647,11 @@ def analyse_snapshot(gal: Galaxy, opts: Options, out: Path, tag: str, skipped: d
     g = gal.gas
     timings = {}
     t0 = time.time()
+    N = sig = None
+    hi_figs = ("hi_maps", "hi_profiles", "hi_power")
     if g is None:
-        for f in ("phase", "cuts", "hi_maps", "hi_profiles", "hi_power", "halpha"):
+        for f in ("phase", "cuts") + hi_figs:
             skipped[f"{f}_{tag}.png"] = "no gas particles"
-        N = sig = None
     else:
         if g.extra["T"] is not None:
             res["phases"] = phase_figure(gal, tag, out)
@@ -658,19 +664,21 @@ def analyse_snapshot(gal: Galaxy, opts: Options, out: Path, tag: str, skipped: d
         timings["cuts"] = time.time() - t0
         step("cuts")
         t0 = time.time()
-        res["HI"], N, sig = hi_part(gal, grid, opts, tag, out, skipped)
+        if g.extra["m_HI"].sum() > 0:
+            res["HI"], N, sig = hi_part(gal, grid, opts, tag, out, skipped)
+        else:
+            for f in hi_figs:
+                skipped[f"{f}_{tag}.png"] = "no neutral gas (x_e >= 1 everywhere)"
         timings["HI"] = time.time() - t0
         step("HI cube, profiles, power spectrum")
     t0 = time.time()
     lit, why = stellar_light(gal)
     if lit is None:
         skipped[f"ubv_{tag}.png"] = why
-        if g is not None:
-            skipped[f"halpha_{tag}.png"] = why
+        skipped[f"halpha_{tag}.png"] = why
     else:
         known, light = lit
-        if g is not None:
-            res["halpha"] = halpha_figure(gal, grid, known, light, N, sig, tag, out)
+        res["halpha"] = halpha_figure(gal, grid, known, light, N, sig, tag, out)
         res["UBV"] = ubv_figure(gal, grid, known, light, opts, tag, out)
     timings["stars"] = time.time() - t0
     step("H-alpha and UBV")
