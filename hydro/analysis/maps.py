@@ -316,7 +316,9 @@ def star_light(mass, age, table) -> dict:
     """Per-star light from the SSP ``table`` (hydro.stars.ssp): {"N_Lyc": ionising photons
     [s^-1], "U", "B", "V": band luminosities [L_0 = the luminosity of absolute magnitude 0
     in that band]} of stars of formed mass ``mass`` [Msun] and age [Myr]:
-    N_Lyc = m N_Lyc(age), L_b = m 10^(-0.4 M_b(age)) (no extinction, seed [L1631])."""
+    N_Lyc = m N_Lyc(age), L_b = m 10^(-0.4 M_b(age)) (no extinction, seed [L1631]). The
+    particle's mass is taken as its formed mass, as the uv_field effect does (stars do not
+    lose mass in the runs)."""
     mags = table.magnitudes(age)
     out = {"N_Lyc": mass * table.ionising(age)}
     for b in ("U", "B", "V"):

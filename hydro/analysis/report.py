@@ -11,8 +11,9 @@ Of the whole run (all snapshots and the star-formation event log):
                           bins, 2 Myr for runs shorter than 200 Myr) and its time average
                           against R (Figs 4.4, 4.5); positions: each star's in the first
                           snapshot that holds it (the event log has none)
-    budget.png            energies (kinetic, thermal, self-gravity, halo; radiated,
-                          injected) and the conservation drift, momentum against t
+    budget.png            energies (kinetic, thermal, self-gravity, halo, pressure
+                          particles; radiated, injected, removed by star formation), the
+                          conservation drift and the momentum against t
     phases_time.png       gas mass fractions by phase against t
 
 Of each selected snapshot NNNN (default: the last):
@@ -771,7 +772,7 @@ def _json(o):
 
 
 # --------------------------------------------------------------------- command line
-ANALYSE_HELP = __doc__.split("\n\n", 1)[1]
+ANALYSE_HELP = __doc__.replace("``", "'").replace(":func:", "")
 
 
 def add_analyse_parser(sub):
