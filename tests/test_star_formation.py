@@ -188,3 +188,22 @@ def test_star_formation_does_not_depend_on_the_thread_count(monkeypatch):
     assert (a.kind == STAR).sum() > 10
     for name in ("pos", "vel", "mass", "entropy", "ids", "kind"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_event_log_has_the_birth_positions():
+    """Each event row holds where its star formed (the new star's position at that step)."""
+    from hydro import scene as S
+    r = S.load("two-phase-box-small", ["ic.n=400", "effects.star_formation.f_sf=0.05",
+                                       "effects.star_formation.m_ref='1e12 Msun'"])
+    sim, _ = S.build(r)
+    sf = next(e for e in sim.effects if e.name == "star_formation")
+    for _ in range(200):
+        sim.step(sim.timestep())
+        rows = sf.take_events()
+        if rows is not None:
+            break
+    assert rows is not None
+    p = sim.particles
+    at = {int(i): k for k, i in enumerate(p.ids)}
+    k = np.array([at[int(i)] for i in rows["star_id"]])
+    assert np.array_equal(np.stack([rows["x"], rows["y"], rows["z"]], axis=1), p.pos[k])

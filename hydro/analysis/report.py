@@ -160,6 +160,11 @@ def star_formation_events(run_dir, paths, gal_last: Galaxy, t_end, t_first=0.0):
         t = np.atleast_1d(ev["time_myr"]).astype(float)
         m = gal_last.units.to_cgs(np.atleast_1d(ev["star_mass"]), "mass") / MSUN
         sid = np.atleast_1d(ev["star_id"]).astype(np.int64)
+        if "x" in ev:                          # where each star formed (logs since issue 13)
+            c = np.asarray(gal_last.centre, dtype=float)
+            kpc = gal_last.units.to_cgs(1.0, "length") / KPC
+            xy = np.stack([np.atleast_1d(ev["x"]), np.atleast_1d(ev["y"])], axis=1) * kpc
+            return t, m, np.hypot(*(xy - c[:2]).T), "event log (times, masses, positions)"
         ids, pos = star_first_positions(paths, centre)
         R_ = np.full(sid.size, np.nan)
         found = np.zeros(sid.size, bool)

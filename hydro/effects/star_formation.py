@@ -113,6 +113,8 @@ class StarFormation(Effect):
         ms = ms[formed]
         t_myr = sim.t * sim.units.time / MYR if sim.units.name != "none" else np.nan
         row = {"time": np.full(k.size, sim.t), "time_myr": np.full(k.size, t_myr),
+               "x": p.pos[k, 0].copy(), "y": p.pos[k, 1].copy(),
+               "z": p.pos[k, 2].copy() if p.ndim == 3 else np.zeros(k.size),
                "gas_id": p.ids[k].copy(), "star_mass": ms,
                "gas_mass": p.mass[k] - ms, "density": sim.dens.rho[k].copy()}
         for name, col in (("Temperature", "temperature"), ("ElectronFraction",
@@ -128,14 +130,16 @@ class StarFormation(Effect):
 
     def take_events(self):
         """The events since the last call, as columns (hydro.eventlog): time [code units],
-        time_myr (NaN without physical units), gas_id, star_id, star_mass, gas_mass (left),
+        time_myr (NaN without physical units), x, y, z (where the star formed) [length], gas_id,
+        star_id, star_mass, gas_mass (left),
         density [code units], temperature [K], electron_fraction, G0 [Habing] (NaN where no
         effect provides them)."""
         rows, self._rows = self._rows, []
         if not rows:
             return None
         return {k: np.concatenate([r[k] for r in rows]) for k in
-                ("time", "time_myr", "gas_id", "star_id", "star_mass", "gas_mass", "density",
+                ("time", "time_myr", "x", "y", "z", "gas_id", "star_id", "star_mass",
+                 "gas_mass", "density",
                  "temperature", "electron_fraction", "G0")}
 
     def diagnostics(self, sim):
