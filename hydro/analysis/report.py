@@ -9,8 +9,8 @@ Of the whole run (all snapshots and the star-formation event log):
                           shorter than 200 Myr) after --transient (seed Fig. 4.6)
     sf_density.png        azimuthally averaged SF surface density against (R, t) (10 Myr
                           bins, 2 Myr for runs shorter than 200 Myr) and its time average
-                          against R (Figs 4.4, 4.5); positions: each star's in the first
-                          snapshot that holds it (the event log has none)
+                          against R (Figs 4.4, 4.5); positions: the event log's x, y, z
+                          (older logs: each star's in the first snapshot that holds it)
     budget.png            energies (kinetic, thermal, self-gravity, halo, pressure
                           particles; radiated, injected, removed by star formation), the
                           conservation drift and the momentum against t
@@ -174,7 +174,7 @@ def star_formation_events(run_dir, paths, gal_last: Galaxy, t_end, t_first=0.0):
             found = ids[order][k] == sid
             R_[found] = np.hypot(*pos[order][k[found], :2].T)
         src = ("event log (times, masses); positions of the stars in the first snapshot "
-               "after their birth (the log has no positions)")
+               "after their birth (a log from before positions were logged)")
         if (~found).any():
             src += f"; {int((~found).sum())} events without their star in any snapshot"
         return t, m, R_, src
