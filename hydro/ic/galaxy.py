@@ -85,7 +85,7 @@ from .basic import cache_dir
 _GYR = GYR / CODE.time            # 1 Gyr in code time units
 _MYR = MYR / CODE.time
 
-GALAXY_VERSION = 1
+GALAXY_VERSION = 2      # 2: the settled galaxy's net momentum and centre-of-mass offset removed
 TOOMRE_STELLAR = 3.36            # Q = sigma_R kappa / (3.36 G Sigma) for a stellar disk
 
 #: SPH settings of the settling run (the scene's [hydro] values where it has them)
@@ -453,8 +453,15 @@ def build(params: dict, halo_params: dict, gravity: dict | None = None,
     from ..thermo import specific_energy
     rho = sim.dens.rho.copy()
     u = specific_energy(out.entropy[:ng], rho, sim.gamma)
-    # the run's state at its end, the birth times kept; time reset to 0
-    parts = Particles(out.pos, sim.velocities_now(), out.mass, out.entropy, out.kind, out.ids,
+    # the run's state at its end, the birth times kept; time reset to 0. The static halo's
+    # pull on the settling, not quite symmetric set gives it a net momentum (measured: 0.8 %
+    # of sum m |v| for dwarf-small): taken out, and the centre of mass put back on the halo
+    vel = sim.velocities_now()
+    m = out.mass[:, None]
+    vel -= (m * vel).sum(axis=0) / m.sum()
+    centre = np.asarray(halo_params.get("centre", np.zeros(3)), dtype=np.float64)
+    pos = out.pos - ((m * out.pos).sum(axis=0) / m.sum() - centre)
+    parts = Particles(pos, vel, out.mass, out.entropy, out.kind, out.ids,
                       {"BirthTime": out.fields["BirthTime"] - sim.t})
     info.update(cached=False, path=str(path), rho_gas=rho, u_gas=u, settle_wall=wall,
                 settle_steps=sim.step_count, settle_t=sim.t)
