@@ -255,3 +255,16 @@ def test_without_an_event_log_the_stars_birth_times_give_the_sfr(tmp_path):
     sf = json.loads((run / "analysis" / "analysis.json").read_text())["star_formation"]
     assert sf["source"].startswith("no event log")
     assert sf["mass_formed"] == pytest.approx(1e8)          # every star born after t = 0
+
+
+def test_burst_period_of_a_periodic_sfr():
+    """A 165 Myr periodic SFR (the seed's ch. 4 bursts) with noise comes back as 160-170 Myr
+    from 10 Myr bins (the lag resolution); a constant SFR gives none."""
+    from hydro.analysis.sfr import burst_period
+    edges = np.arange(0, 1301, 10.0)
+    t = 0.5 * (edges[1:] + edges[:-1])
+    rng = np.random.default_rng(3)
+    sfr = 0.01 * (1.2 + np.sin(2 * np.pi * t / 165.0)) + 0.002 * rng.normal(size=t.size)
+    P, ac = burst_period(edges, sfr, t_min_myr=200)
+    assert 160 <= P <= 170 and ac > 0.5
+    assert np.isnan(burst_period(edges, np.full(t.size, 0.01))[0])

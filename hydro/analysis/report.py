@@ -57,7 +57,7 @@ from . import phases as P
 from . import profiles as R
 from .galaxy import Galaxy, halo_effect, load, snapshot_paths, star_first_positions
 from .runlog import log_series
-from .sfr import EVENT_LOG, run_sfr_history, sfr_history
+from .sfr import EVENT_LOG, burst_period, run_sfr_history, sfr_history
 
 
 @dataclass
@@ -224,6 +224,8 @@ def sfr_part(run_dir, paths, gal_last, t_end, opts, out, numbers, skipped, R_max
                         "max": float(ratio.max()), "std": float(ratio.std()),
                         "within_factor_3": float(np.mean((ratio > 1 / 3) & (ratio < 3))),
                         "bins": int(s.size), "bin_myr": bin_myr, "after_myr": opts.transient}
+        P, ac = burst_period(*h10, t_min_myr=opts.transient)
+        res["burst_period_myr"], res["burst_autocorrelation"] = _num(P), _num(ac)
         fig, ax = plt.subplots(figsize=(5, 4))
         ax.hist(ratio, bins=np.linspace(0, max(4.0, ratio.max() * 1.05), 21))
         _label(ax, f"SFR / <SFR> ({bin_myr:g} Myr bins)", "bins",

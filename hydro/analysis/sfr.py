@@ -50,3 +50,28 @@ def run_sfr_history(run_dir, t_end_myr, units, bin_myr=10.0):
         return sfr_history([], [], bin_myr, t_end_myr)
     return sfr_history(ev["time_myr"], units.to_cgs(ev["star_mass"], "mass") / MSUN, bin_myr,
                        t_end_myr)
+
+
+def burst_period(edges, sfr, t_min_myr=0.0, max_period_myr=None) -> tuple[float, float]:
+    """(period [Myr], autocorrelation there) of the star-formation bursts: the first peak
+    of the autocorrelation of SFR(t) - <SFR> (bins after ``t_min_myr``, equal widths), at a
+    lag between two bins and ``max_period_myr`` (default half the span). NaN when the series
+    is too short or has no peak. The seed finds 165 Myr for the ch. 4 dwarf [L1326]."""
+    edges = np.asarray(edges, dtype=np.float64)
+    s = np.asarray(sfr, dtype=np.float64)
+    keep = edges[:-1] >= t_min_myr
+    s = s[keep]
+    if s.size < 8:
+        return float("nan"), float("nan")
+    w = float(np.median(np.diff(edges)[keep]))
+    x = s - s.mean()
+    var = (x * x).sum()
+    if var == 0:
+        return float("nan"), float("nan")
+    n = x.size
+    ac = np.array([(x[:n - k] * x[k:]).sum() / var for k in range(n)])
+    kmax = min(n - 1, int((max_period_myr or 0.5 * n * w) / w))
+    for k in range(2, kmax):
+        if ac[k] >= ac[k - 1] and ac[k] >= ac[k + 1] and ac[k] > 0:
+            return k * w, float(ac[k])
+    return float("nan"), float("nan")
