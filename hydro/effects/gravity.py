@@ -247,10 +247,24 @@ class Halo(Effect):
         return d, np.sqrt((d * d).sum(axis=1))
 
     def accelerations(self, sim):
-        d, r = self._r(sim)
-        a = self.potential.acceleration(d)
+        p = sim.particles
+        act = sim.active
+        last = getattr(self, "_last", None)
+        if isinstance(act, slice) or last is None or last[1] is not p:
+            d, r = self._r(sim)
+            a = self.potential.acceleration(d)
+            amag = np.sqrt((a * a).sum(axis=1))
+        else:
+            # block substep: only the active particles need their acceleration (the others
+            # keep theirs); |a| and r of the others stay those of their last force
+            _, _, r, amag = last
+            a = np.zeros_like(p.pos)
+            d = p.pos[act] - self.centre
+            a[act] = self.potential.acceleration(d)
+            r[act] = np.sqrt((d * d).sum(axis=1))
+            amag[act] = np.sqrt((a[act] ** 2).sum(axis=1))
         # the step limit of this step needs |a| at the same positions: keep it
-        self._last = (sim.t, sim.particles, r, np.sqrt((a * a).sum(axis=1)))
+        self._last = (sim.t, p, r, amag)
         return a
 
     def energy(self, sim):
