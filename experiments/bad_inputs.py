@@ -61,6 +61,13 @@ def cases(tmp: Path):
               lambda: cli("run", "sedov", "--set", "ic.n_inject=40000", "--out", str(tmp / "o"))))
     c.append(("hydro run sedov --set effects.cooling.model='D'",
               lambda: cli("run", "sedov", "--set", "effects.cooling.model='D'")))
+    c.append(("hydro run sedov-feedback --set effects.feedback.schedule=continuous",
+              lambda: cli("run", "sedov-feedback", "--set",
+                          "effects.feedback.schedule=continuous")))
+    c.append(("hydro run sedov-feedback --set effects.feedback.method=thermal",
+              lambda: cli("run", "sedov-feedback", "--set", "effects.feedback.method=thermal")))
+    c.append(("hydro run dwarf-small --set domain.periodic=true",
+              lambda: cli("run", "dwarf-small", "--set", "domain.periodic=true")))
     c.append(("hydro run sf-cloud --set ic.u='1 km^2/s^2' (and the scene's temperature)",
               lambda: cli("run", "sf-cloud", "--set", "ic.u='1 km^2/s^2'", "--out",
                           str(tmp / "o"))))
