@@ -1,6 +1,7 @@
-"""Does the moment-based stellar disk of hydro.ic.galaxy stay put? (issue 15's condition for
-replacing the seed's Kuijken-Dubinski disk: surface density and sigma_z profiles within 10 %
-over 500 Myr of a star-only run.)
+"""Does the stellar disk of hydro.ic.galaxy stay put? (issue 15's condition for replacing the
+seed's Kuijken-Dubinski disk: surface density and sigma_z profiles within 10 % over 500 Myr of
+a star-only run.) Both of its disks: the distribution-function disk (default) and the
+moment-based one.
 
 The ch. 4 dwarf's stellar disk (1.5e8 Msun, R_d 0.5 kpc, h_z 0.2 kpc, Q = 1.5 at 2.4 R_d) in
 the cored-Gaussian halo (2e7 Msun/kpc^3, 2, 20 kpc), stars only (n_gas = 0: the IC is built
@@ -8,15 +9,16 @@ for the stars' own potential), self-gravity (tree, softening 30 pc) + halo, bloc
 dt_max 5 Myr. Surface density and sigma_z in radial bins holding >= 2000 stars
 (Poisson scatter of Sigma <= 2.2 %), every 50 Myr.
 
-    python experiments/galaxy_ic.py [N_STAR [RELAX_MYR]]   (defaults 1e5, the seed's ch. 4
-                                                           number, and 200 Myr)
+    python experiments/galaxy_ic.py [N_STAR [RELAX_MYR [df|moments]]]
+        (defaults 1e5, the seed's ch. 4 number, 200 Myr, and the distribution-function disk;
+        "moments" is the moment-based disk of stop 12 for comparison)
 
 The galaxy scenes' stars are live during the gas's isothermal settling (settle_time, 200 Myr),
 so the disk a run starts from has been relaxed in the potential for that long. The run goes to
 RELAX + 500 Myr and compares both the 500 Myr after the unrelaxed IC (t_ref = 0) and the 500 Myr
 after the relaxation (t_ref = RELAX) with their reference profiles.
 
-Writes experiments/output/galaxy_ic/profiles.png and numbers.json.
+Writes experiments/output/galaxy_ic/profiles_<method>.png and numbers_<method>.json.
 """
 from __future__ import annotations
 
@@ -46,10 +48,11 @@ def profiles(p):
     return sig, sz, cnt
 
 
-def main(n=100000, relax=200):
+def main(n=100000, relax=200, method="df"):
     OUT.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    p, info = G.build({"n_gas": 0, "n_star": n}, HALO, {"softening_star": 0.03})
+    p, info = G.build({"n_gas": 0, "n_star": n, "star_velocities": method}, HALO,
+                      {"softening_star": 0.03})
     t_ic = time.perf_counter() - t0
     sim = Simulation(p, "sph", effects=[Gravity(softening_star=0.03), Halo(**HALO)],
                      units=G.CODE, timestepping="block", dt_max=5 * G._MYR)
@@ -70,8 +73,8 @@ def main(n=100000, relax=200):
         dz = np.array([prof[t][1] / z0 - 1 for t in ts])
         return ts, ds, dz
 
-    res = {"n_star": n, "relax_myr": relax, "ic_build_s": t_ic, "run_s": t_run,
-           "steps": sim.step_count, "bins_kpc": EDGES.tolist(), "stars_per_bin": cnt.tolist(),
+    res = {"n_star": n, "relax_myr": relax, "star_velocities": method, "ic_build_s": t_ic,
+           "run_s": t_run, "steps": sim.step_count, "bins_kpc": EDGES.tolist(), "stars_per_bin": cnt.tolist(),
            "poisson_sigma_max": float(1 / np.sqrt(cnt.min()))}
     for label, t_ref in (("unrelaxed", 0), ("relaxed", relax)):
         ts, ds, dz = against(t_ref)
@@ -84,7 +87,7 @@ def main(n=100000, relax=200):
         print(f"{label} (from t = {t_ref} Myr, 500 Myr): max |dSigma/Sigma| "
               f"{res[label]['max_abs_dSigma']:.3f}, max |dsigma_z/sigma_z| "
               f"{res[label]['max_abs_dsigma_z']:.3f}", flush=True)
-    (OUT / "numbers.json").write_text(json.dumps(res, indent=1))
+    (OUT / f"numbers_{method}.json").write_text(json.dumps(res, indent=1))
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -106,13 +109,14 @@ def main(n=100000, relax=200):
         ax[row, 0].legend(fontsize=7)
     for a in ax[1]:
         a.set_xlabel("R [kpc]")
-    fig.suptitle(f"ch. 4 dwarf stellar disk alone, N = {n}: 500 Myr after the IC and after "
-                 f"{relax} Myr of relaxation (grey: +-10 %)")
+    fig.suptitle(f"ch. 4 dwarf stellar disk ({method}) alone, N = {n}: 500 Myr after the IC "
+                 f"and after {relax} Myr of relaxation (grey: +-10 %)")
     fig.tight_layout()
-    fig.savefig(OUT / "profiles.png", dpi=110)
+    fig.savefig(OUT / f"profiles_{method}.png", dpi=110)
     print(json.dumps({k: v for k, v in res.items() if not isinstance(v, (list, dict))}, indent=1))
 
 
 if __name__ == "__main__":
     main(int(float(sys.argv[1])) if len(sys.argv) > 1 else 100000,
-         int(sys.argv[2]) if len(sys.argv) > 2 else 200)
+         int(sys.argv[2]) if len(sys.argv) > 2 else 200,
+         sys.argv[3] if len(sys.argv) > 3 else "df")

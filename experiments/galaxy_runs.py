@@ -19,6 +19,8 @@ SMALL = ["ic.n=20000", "ic.n_star=20000"]
 
 # name: (scene, overrides, t_end, transient for SFR/<SFR> [Myr])
 JOBS = {
+    # ch. 4: the dwarf with PP feedback, the scene as shipped [L1282-L1334]
+    "dwarf-small-pp": ("dwarf-small", [], "1300 Myr", 300),
     # ch. 4: the dwarf without supernova feedback (FUV still on) [L1314-L1316]
     "dwarf-small-nofb": ("dwarf-small", ["effects.feedback.eps_sn=0"], "600 Myr", 200),
     # ch. 2.6: the disk's four thermal models without SN [L617-L640], at 1/5 of its N

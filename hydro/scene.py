@@ -147,6 +147,9 @@ IC_KEYS = {
                              "the stars at q_radius (sigma_R^2 ~ Sigma_*)"),
         "q_radius": positive("quantity:length", None, "radius where Q is set (default "
                              "2.4 R_d) [length]", optional=True),
+        "star_velocities": choice(("df", "moments"), "df", "stellar disk: orbits from a "
+                                  "Shu-type distribution function (stationary) or Gaussian "
+                                  "velocities with Jeans moments (Hernquist 1993)"),
         "star_ages": choice(("uniform", "exponential"), "uniform", "initial stellar ages: "
                             "uniform over star_age_max (ch. 3; the dwarfs) or SFR ~ "
                             "exp(-t/star_sfr_timescale) over star_age_max (ch. 2)"),

@@ -140,7 +140,8 @@ def test_star_disk_stays_in_equilibrium():
     for t in (50, 100, 150, 200):
         sim.run(t * G._MYR)
         worst = max(worst, np.abs(radii(sim.particles) / r0 - 1).max())
-    # measured 0.033 (N = 4000: the Poisson scatter of a median is ~1.3 / sqrt(N) ~ 2 %)
+    # measured 0.041 (the DF disk; 0.033 with "moments": N = 4000, the Poisson scatter of a
+    # median is ~1.3 / sqrt(N) ~ 2 %, too much to tell the two apart)
     assert worst < 0.06, worst
 
 

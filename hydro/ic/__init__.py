@@ -4,8 +4,8 @@
   on disk under ``cache_dir()``), lattices, shock tube, Sedov blast, Evrard, uniform and Plummer
   spheres, star clusters.
 - ``hydro.ic.galaxy``: disk galaxies in a static halo (seed ch. 2.6, 3.5, 4, 5): an exponential
-  sech^2 stellar disk in moment-based equilibrium, a gas disk on pressure-corrected circular
-  orbits, isothermal vertical settling, initial stellar ages; cached like the glasses.
+  sech^2 stellar disk drawn from a distribution function (``hydro.ic.disk_df``), a gas disk
+  on pressure-corrected circular orbits, isothermal vertical settling, initial stellar ages; cached like the glasses.
 """
 from .basic import (GLASS_VERSION, SOD_LEFT, SOD_RIGHT, _directions, _relax, add_stars,
                     cache_dir, evrard_sphere, glass, lattice, plummer_sphere, sedov_blast,

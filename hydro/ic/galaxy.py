@@ -15,9 +15,23 @@ we keep the masses). Sampling is exact: R from the inverted mass profile
 M(<R)/M(<R_max) = f(R/R_d)/f(R_max/R_d), R/R_d = -1 - W_-1(-(1 - u f_max)/e) (Lambert W), and
 z = h_z atanh(2u - 1) (the sech^2 profile's inverse CDF), phi uniform.
 
-Velocities: a moment-based equilibrium (Hernquist 1993, ApJS 86, 389, sections 2.2-2.3), the
-substitution the issue allows for the Kuijken & Dubinski (1995) distribution function of the
-seed [L600]:
+Velocities (``star_velocities``):
+
+- "df" (default): a distribution function of the integrals, the seed's approach [L600] with
+  a simpler DF than Kuijken & Dubinski's (1995): the planar motion from the guiding-centre
+  Shu/Dehnen DF of hydro.ic.disk_df in the potential whose radial pull is the total -a_R
+  averaged over the stars' sech^2(z/h_z) layer (``Rotation.omega2_mean``), its guiding-radius
+  density and mean radial energy corrected until the disk's Sigma(R) is the exponential above
+  and its sigma_R(R) the target below; each star at a phase uniform in time on its orbit, so
+  nothing is left to phase-mix. The radii of the stars come from the DF (the exponential
+  drawn first sets the field; the corrected DF reproduces it to ~1-2 %). Vertical: the Jeans
+  sigma_z below at each star's (R, z).
+- "moments": a moment-based equilibrium (Hernquist 1993, ApJS 86, 389, sections 2.2-2.3),
+  Gaussian velocities with the moments below. In the dwarfs' harmonic cores, where every
+  orbit has the same kappa, its mismatch with a true equilibrium cannot phase-mix and stays
+  as a 10-20 % ring pattern (README); kept for comparison.
+
+The moments (targets of the DF, or the Gaussians' moments):
 
 - vertical: sigma_z^2(R, z) = (1/rho_*) int_z^inf rho_* g_z dz' (vertical Jeans equation at
   fixed R), g_z the total vertical pull (halo + both disks, from the field grid below). For an
@@ -28,10 +42,10 @@ seed [L600]:
   exceeds the disk's mid-plane density beyond R ~ 1.5 kpc; the grid field has neither fault.
 - radial: sigma_R^2 = sigma_R0^2 exp(-R/R_d) (sigma_R^2 proportional to Sigma_*), normalised to
   Toomre's Q = sigma_R kappa / (3.36 G Sigma_*) = ``toomre_q`` at R = ``q_radius``.
-- azimuthal: sigma_phi^2 = sigma_R^2 kappa^2 / (4 Omega^2) (epicyclic approximation), mean
-  rotation from the asymmetric drift (Jeans equation with rho sigma_R^2 ~ exp(-2R/R_d)):
-  <v_phi>^2 = v_c^2 + sigma_R^2 (1 - kappa^2/(4 Omega^2) - 2 R/R_d), 0 where negative.
-- Gaussian velocities with these moments.
+- ("moments" only) azimuthal: sigma_phi^2 = sigma_R^2 kappa^2 / (4 Omega^2) (epicyclic
+  approximation), mean rotation from the asymmetric drift (Jeans equation with
+  rho sigma_R^2 ~ exp(-2R/R_d)): <v_phi>^2 = v_c^2 + sigma_R^2 (1 - kappa^2/(4 Omega^2) - 2 R/R_d),
+  0 where negative. (The DF gives v_phi = L_z / R, the asymmetric drift included.)
 
 v_c, Omega and kappa are those of the TOTAL potential: Omega^2(R) = -a_R/R in the mid-plane,
 the halo's analytic G M(R)/R^3 plus the disks' from a hydro.gravity.Tree walk (softened as in
@@ -86,7 +100,8 @@ from .basic import cache_dir
 _GYR = GYR / CODE.time            # 1 Gyr in code time units
 _MYR = MYR / CODE.time
 
-GALAXY_VERSION = 2      # 2: the settled galaxy's net momentum and centre-of-mass offset removed
+GALAXY_VERSION = 3      # 2: the settled galaxy's net momentum and centre-of-mass offset removed
+                        # 3: the stellar disk drawn from a distribution function (disk_df)
 TOOMRE_STELLAR = 3.36            # Q = sigma_R kappa / (3.36 G Sigma) for a stellar disk
 
 #: SPH settings of the settling run (the scene's [hydro] values where it has them)
@@ -100,6 +115,7 @@ DEFAULTS = {
     "star_mass": 1.5e8, "star_scale_length": 0.5, "star_scale_height": 0.2,
     "star_r_max": None,               # default 5 R_d (ch. 2: the stellar disk is cut at 5 R_d)
     "toomre_q": 1.5, "q_radius": None,  # default 2.4 R_d
+    "star_velocities": "df",          # "df" (hydro.ic.disk_df) or "moments" (Hernquist 1993)
     "star_ages": "uniform", "star_age_max": 12.0 * _GYR, "star_sfr_timescale": 5.2 * _GYR,
     # gas disk
     "gas_mass": 2e8, "gas_scale_length": 0.75, "gas_r_trunc": 6.0, "gas_taper_width": 0.0,
@@ -256,6 +272,16 @@ class Rotation:
         d_halo = 4.0 * np.pi * self.G * rho / R - 3.0 * self.G * M / R ** 4
         return 4.0 * self.omega2(R) + R * (d_halo + self._d0(R))
 
+    def omega2_mean(self, R, h):
+        """<-a_R/R> over a sech^2(z/h) population at each R [(km/s/kpc)^2]: the radial pull
+        a star of a thick disk feels on average over its vertical oscillation (trapezoid
+        rule on the z grid, linear in R, the innermost node's value below it)."""
+        dz = np.diff(self.z)
+        c = 0.5 * (np.concatenate([[0.0], dz]) + np.concatenate([dz, [0.0]]))  # trapezoid
+        tw = c * np.cosh(self.z / h) ** -2
+        mean = (self.omega2_grid * tw[None, :]).sum(axis=1) / tw.sum()
+        return np.interp(R, self.R, mean)
+
     def _bilinear(self, grid, R, z):
         from scipy.interpolate import RegularGridInterpolator
         f = RegularGridInterpolator((self.R, self.z), grid)
@@ -301,6 +327,9 @@ def resolved_params(params: dict) -> dict:
     for k in ("gas_taper_width", "gas_dispersion", "settle_time"):
         if not (np.isfinite(p[k]) and p[k] >= 0):
             raise ValueError(f"galaxy parameter {k} must be finite and >= 0; got {p[k]!r}")
+    if p["star_velocities"] not in ("df", "moments"):
+        raise ValueError(f"galaxy parameter star_velocities must be 'df' or 'moments'; "
+                         f"got {p['star_velocities']!r}")
     if int(p["n_gas"]) < 0 or int(p["n_star"]) < 1:
         raise ValueError(f"a galaxy needs n_star >= 1 and n_gas >= 0 (0: a star-only disk); "
                          f"got n_star = {p['n_star']}, n_gas = {p['n_gas']}")
@@ -314,6 +343,29 @@ def _eps(kind, gravity, h_guess):
     eg = gravity.get("softening_gas", "h")
     eg = es if eg == "h" or eg is None else eg
     return np.where(kind == STAR, es, eg)
+
+
+def _df_stars(rot, halo, G, m_total, p, sR_Q, rng):
+    """Radii and planar velocities (R, v_R, v_phi) of the stellar disk drawn from the
+    guiding-centre DF of hydro.ic.disk_df in the planar potential whose pull is the total
+    -a_R averaged over the stars' sech^2(z/h_z) layer (``Rotation.omega2_mean``), extended
+    beyond the field grid by the halo's analytic pull plus the particles' monopole G M/R^2;
+    targets: the exponential Sigma_* and sigma_R^2(R) = sR_Q^2 exp(-(R - q_radius)/R_d).
+    Returns (R, v_R, v_phi, the rms relative mismatch of (Sigma, sigma_R^2) after the fit)."""
+    from .disk_df import PlanarPotential, sample_disk
+    Rd, Rmax, hz = p["star_scale_length"], p["star_r_max"], p["star_scale_height"]
+    r_grid = rot.R[-1]
+    Rn = np.linspace(0.0, max(4.0 * Rmax, 2.0 * r_grid), 8193)
+    inner = Rn <= r_grid
+    g = np.empty_like(Rn)
+    g[inner] = Rn[inner] * rot.omega2_mean(Rn[inner], hz)
+    Ro = Rn[~inner]
+    g[~inner] = G * (halo.enclosed_mass(Ro) + m_total) / Ro ** 2
+    pot = PlanarPotential(Rn, g)
+    R, vR, vphi, info = sample_disk(
+        pot, lambda x: np.where(x <= Rmax, np.exp(-x / Rd), 0.0),
+        lambda x: sR_Q ** 2 * np.exp(-(x - p["q_radius"]) / Rd), Rmax, int(p["n_star"]), rng)
+    return R, vR, vphi, info["residual"][-1]
 
 
 def unsettled(params: dict, halo, gravity: dict | None = None, G=None):
@@ -352,19 +404,24 @@ def unsettled(params: dict, halo, gravity: dict | None = None, G=None):
     eps = _eps(kind, gravity, 0.1 * hz)
     z_top = min(np.abs(z).max(), 10.0 * max(hz, h1)) * 1.001
     rot = Rotation(pos, mass, eps, halo, G, 1.001 * R.max(), z_top)
-    # stars: moment-based equilibrium
-    sz2 = rot.jeans_z(Rs, zs, hz)
+    # stars: radial sigma^2 ~ Sigma_*, Q = toomre_q at q_radius
     RQ = p["q_radius"]
     sR_Q = TOOMRE_STELLAR * G * S0 * np.exp(-RQ / Rd) * p["toomre_q"] / np.sqrt(rot.kappa2(RQ))
-    sR2 = sR_Q ** 2 * np.exp(-(Rs - RQ) / Rd)
-    om2, ka2 = rot.omega2(Rs), rot.kappa2(Rs)
-    ratio = np.clip(ka2 / (4.0 * om2), 0.0, 1.0)
-    sph2 = sR2 * ratio
-    vphi2 = rot.vc2(Rs, zs) + sR2 * (1.0 - ratio - 2.0 * Rs / Rd)
-    vphi_mean = np.sqrt(np.maximum(vphi2, 0.0))
-    vR = rng.normal(size=ns) * np.sqrt(sR2)
-    vph = vphi_mean + rng.normal(size=ns) * np.sqrt(sph2)
-    vz = rng.normal(size=ns) * np.sqrt(sz2)
+    if p["star_velocities"] == "df":
+        Rs, vR, vph, df_residual = _df_stars(rot, halo, G, mass.sum(), p, sR_Q, rng)
+        pos[ng:, 0], pos[ng:, 1] = Rs * np.cos(phs), Rs * np.sin(phs)
+        R[ng:] = Rs
+    else:
+        df_residual = None
+        sR2 = sR_Q ** 2 * np.exp(-(Rs - RQ) / Rd)
+        om2, ka2 = rot.omega2(Rs), rot.kappa2(Rs)
+        ratio = np.clip(ka2 / (4.0 * om2), 0.0, 1.0)
+        sph2 = sR2 * ratio
+        vphi2 = rot.vc2(Rs, zs) + sR2 * (1.0 - ratio - 2.0 * Rs / Rd)
+        vphi_mean = np.sqrt(np.maximum(vphi2, 0.0))
+        vR = rng.normal(size=ns) * np.sqrt(sR2)
+        vph = vphi_mean + rng.normal(size=ns) * np.sqrt(sph2)
+    vz = rng.normal(size=ns) * np.sqrt(rot.jeans_z(Rs, zs, hz))
     # gas: circular orbits with the pressure-gradient correction
     u_code = CODE.from_cgs(temperature_to_specific_energy(p["gas_temperature"], neutral_mu()),
                            "specific_energy")
@@ -392,6 +449,7 @@ def unsettled(params: dict, halo, gravity: dict | None = None, G=None):
     A[:ng] = entropy_from_energy(u_code, rho_gas, 5.0 / 3.0)
     parts = Particles(pos, vel, mass, A, kind, None, {"BirthTime": birth})
     info = {"sigma0_star": S0, "sigma0_gas": Sg0, "sigma_R_at_q_radius": float(sR_Q),
+            "df_residual": df_residual,
             "u_gas": np.full(ng, u_code), "rho_gas": rho_gas, "rotation": rot,
             "params": p}
     return parts, info
