@@ -279,6 +279,15 @@ MUTATIONS = [
       "(eq. 6.22)", "    return e - A_o * np.expm1(x), e + np.exp(x)",
       "    return e - 0.98 * A_o * np.expm1(x), e + np.exp(x)",
       (H2 + "test_formation_limits_are_the_closed_forms",), "factor 0.98"),
+    # --- H2 cooling (hydro/ism/cooling.py, hydro/effects/cooling.py) ------------------------
+    M("h2cool-abundance", "hydro/effects/cooling.py", "x_H2 = n_H2/n_H = f_H2 / 2",
+      "        return 0.5 * f[:sim.n_gas][sel]", "        return f[:sim.n_gas][sel]",
+      ("tests/test_h2_cooling.py::test_cooling_effect_passes_half_the_h2_fraction",),
+      "mass fraction for abundance"),
+    M("h2cool-density", "hydro/ism/cooling.py", "L_H2 linear in n_H between density nodes",
+      "    return a + wn * (b - a)", "    return a + 0.98 * wn * (b - a)",
+      ("tests/test_h2_cooling.py::test_table_nodes_are_the_file_and_the_interpolation_is_fis",),
+      "factor 0.98"),
     # --- units (hydro/units.py) -------------------------------------------------------------
     M("units-year", "hydro/units.py", "unit conversion: Julian year",
       "YR = 3.15576e7", "YR = 3.1536e7",

@@ -9,6 +9,8 @@ constant, or per gas particle the stars' field ``G0`` of the uv_field effect; co
 and the ionization balance are part of the model, so "cooling" here means the net rate
 Gamma - Lambda. The model names are those of hydro.ism: "A", "B", "C", "D",
 "dalgarno-mccray", "koyama-inutsuka", or "none" (no thermal physics: the effect does nothing).
+``h2_cooling = true`` adds the H2-H cooling of seed ch. 6 for the h2 effect's H2Fraction f_m
+(x_H2 = f_m/2, held over the step like G0).
 
 Units: the simulation's code units are converted to cgs at this boundary (hydro.units);
 the model needs physical units (units = "code"), and gamma = 5/3 (the model's u = 3/2 kT/mu).
@@ -40,6 +42,8 @@ class Cooling(Effect):
         "pe_cutoff": Key("bool", True, "Fi's exp(-(T/2e4)^2) cutoff of the photoelectric "
                          "heating"),
         "cr_heating": Key("bool", True, "cosmic-ray heating (eq. 2.17)"),
+        "h2_cooling": Key("bool", False, "H2-H cooling (Le Bourlot et al. 1999, seed ch. 6) "
+                          "of the h2 effect's H2Fraction"),
         "timestep_fraction": positive("float", None, "limit dt to this fraction of the "
                                       "shortest cooling time", optional=True),
     }
@@ -56,6 +60,9 @@ class Cooling(Effect):
             raise InputError(f"{where('model')} = {show(params['model'])}: the ISM thermal "
                              f"model assumes gamma = 5/3, the scene has hydro.gamma = "
                              f"{show(gamma)}; remove hydro.gamma or the cooling effect")
+        if params["h2_cooling"] and "h2" not in resolved["effects"]:
+            raise InputError(f"{where('h2_cooling')} = true: the H2 cooling needs the h2 "
+                             "effect's H2 fraction; add [effects.h2] or set h2_cooling = false")
         from ..ism import ThermalModel
         try:
             ThermalModel(**{k: v for k, v in params.items() if k != "timestep_fraction"})
@@ -90,6 +97,15 @@ class Cooling(Effect):
                          "specific_energy")
         return n_H, u_cgs
 
+    def _x_H2(self, sim, sel=slice(None)):
+        """n_H2/n_H = H2Fraction/2 of the gas ``sel`` with h2_cooling, else None."""
+        if not self.params["h2_cooling"]:
+            return None
+        f = sim.particles.fields.get("H2Fraction")
+        if f is None:
+            raise ValueError("cooling h2_cooling = true needs the h2 effect (field H2Fraction)")
+        return 0.5 * f[:sim.n_gas][sel]
+
     @staticmethod
     def _G0(sim, sel=slice(None)):
         """Per-particle G0 of the gas particles ``sel`` where the uv_field effect provides
@@ -117,7 +133,8 @@ class Cooling(Effect):
         g = sim.active_gas
         n_H, u0 = self._state(sim, g)
         dt_s = sim.units.to_cgs(dt, "time")
-        T1, u1 = implicit_step(self.model, n_H, dt_s, u=u0, G0=self._G0(sim, g))
+        T1, u1 = implicit_step(self.model, n_H, dt_s, u=u0, G0=self._G0(sim, g),
+                               x_H2=self._x_H2(sim, g))
         u1_code = sim.units.from_cgs(u1, "specific_energy")
         u0_code = sim.units.from_cgs(u0, "specific_energy")
         self.radiated += float((p.mass[g] * (u0_code - u1_code)).sum())
@@ -132,7 +149,7 @@ class Cooling(Effect):
         n_H, _ = self._state(sim)
         ng = sim.n_gas
         t_cool = self.model.cooling_time(n_H, sim.particles.fields["Temperature"][:ng],
-                                         G0=self._G0(sim))
+                                         G0=self._G0(sim), x_H2=self._x_H2(sim))
         dt = np.full(sim.particles.n, np.inf)
         dt[:ng] = sim.units.from_cgs(f * t_cool, "time")
         return dt

@@ -37,6 +37,11 @@ Three cooling models, all in the low-density limit Lambda = n_H^2 Lambda*(T) (se
    the Ly-alpha term overestimates the cooling of real (ionizing) gas. Use it below
    ~3e4 K (the two-phase box never leaves that range).
 
+Optional H2 cooling (seed ch. 6 [L2021], ``ThermalModel(h2_cooling=True)``): ``h2_lambda``,
+Fi's table of H2-H collisions after Le Bourlot et al. (1999, MNRAS 305, 802) in their
+low-density limit, added to any of the models below as n_H^2 x_H2 L_H2(T, n_H) with
+x_H2 = n_H2/n_H = f_H2 / 2 (f_H2 the mass fraction of hydrogen in H2).
+
 3. ``ki02_lambda`` — Koyama & Inutsuka (2002, ApJ 564, L97) with the corrections of
    Vazquez-Semadeni et al. (2007):
 
@@ -49,7 +54,7 @@ import numpy as np
 from numba import njit
 
 from ..units import K_B
-from .tables import grid_weight
+from .tables import H2_DLOGN, H2_LOGN_MIN, H2_N_N, grid_weight
 
 KI_GAMMA = 2e-26    # erg s^-1 per H, Koyama & Inutsuka (2002) heating
 LYA_COEF = 7.3e-19  # erg cm^3 s^-1, HM89 Ly-alpha
@@ -67,6 +72,25 @@ def table_lambda(T, lt, x_e, Z, tab):
     le_met = tab[1, i] + w * (tab[1, i + 1] - tab[1, i])
     lh_met = tab[2, i] + w * (tab[2, i + 1] - tab[2, i])
     return x_e * (le_hhe + Z * le_met) + Z * lh_met
+
+
+H2_ROW0 = 3   # first row of the H2 table in a model's cooling table (after summed_tables)
+
+
+@njit(cache=True)
+def h2_lambda(T, lt, n, tab):
+    """Fi's H2-H cooling L_H2(T, n_H) [erg cm^3 s^-1 per unit n_H2/n_H] from the rows
+    H2_ROW0.. of ``tab`` (tables.h2_table): linear in T between the 0.05-dex nodes and, as
+    Fi does, linear in n_H between the 0.5-dex density nodes, n_H clamped to [2, 2e4]."""
+    i, w = grid_weight(T, lt)
+    ln = np.log10(min(max(n, 10.0 ** H2_LOGN_MIN), 10.0 ** (H2_LOGN_MIN + H2_DLOGN * 8)))
+    j = min(max(int(np.floor((ln - H2_LOGN_MIN) / H2_DLOGN)), 0), H2_N_N - 2)
+    n0 = 10.0 ** (H2_LOGN_MIN + H2_DLOGN * j)
+    wn = (10.0 ** ln - n0) / (10.0 ** (H2_LOGN_MIN + H2_DLOGN * (j + 1)) - n0)
+    r0, r1 = tab[H2_ROW0 + j], tab[H2_ROW0 + j + 1]
+    a = r0[i] + w * (r0[i + 1] - r0[i])
+    b = r1[i] + w * (r1[i + 1] - r1[i])
+    return a + wn * (b - a)
 
 
 @njit(cache=True)
@@ -143,4 +167,25 @@ def koyama_inutsuka_lambda(T) -> np.ndarray:
     return _map_ki(np.ascontiguousarray(T.ravel())).reshape(T.shape)
 
 
-__all__ = ["KI_GAMMA", "dalgarno_mccray_lambda", "koyama_inutsuka_lambda"]
+def h2_cooling_function(T, n_H) -> np.ndarray:
+    """L_H2(T, n_H) [erg cm^3 s^-1 per unit n_H2/n_H] of the optional H2 cooling."""
+    from .tables import check_table_range, h2_table, summed_tables
+    T, n = np.broadcast_arrays(np.asarray(T, float), np.asarray(n_H, float))
+    check_table_range(T)
+    if np.any(~(n > 0)):
+        raise ValueError("n_H must be > 0 cm^-3")
+    tab = np.vstack([summed_tables("solar"), h2_table()])
+    return _map_h2(np.ascontiguousarray(T.ravel()), np.ascontiguousarray(n.ravel()),
+                   tab).reshape(T.shape)
+
+
+@njit(cache=True)
+def _map_h2(T, n, tab):
+    out = np.empty(T.size)
+    for i in range(T.size):
+        out[i] = h2_lambda(T[i], np.log10(T[i]), n[i], tab)
+    return out
+
+
+__all__ = ["KI_GAMMA", "dalgarno_mccray_lambda", "koyama_inutsuka_lambda",
+           "h2_cooling_function"]

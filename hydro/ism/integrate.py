@@ -39,13 +39,13 @@ LOGT_TOL = 1e-11    # dex: bracket width at which a root search stops
 U_RTOL = 1e-10      # relative residual (in units of u0) at which MODE_STEP / MODE_U stop
 
 # Per-particle constants travel as a tuple s = (n_H, G0, Z, log10 zeta/n_H, log10 floor,
-# floor); see model.particle_logs.
+# floor, x_H2); see model.particle_logs.
 
 
 @njit(cache=True)
-def _particle(n, G0, Z, p):
+def _particle(n, G0, Z, xh2, p):
     lq, lf, floor = particle_logs(n, Z, p)
-    return (n, G0, Z, lq, lf, floor)
+    return (n, G0, Z, lq, lf, floor, xh2)
 
 
 @njit(cache=True)
@@ -61,7 +61,7 @@ def _eval(mode, lt, s, u0, c, p, ctab, xtab):
         # nearly linear in log T (u ~ T / mu), so the bracketed search over the whole
         # table converges in a few iterations
         return np.log(u_point(T, s[0], s[2], _x_e(lt, s, p, xtab), p) / u0)
-    x, g, lam = rates_point(T, lt, s[0], s[1], s[2], s[3], s[4], s[5], p, ctab, xtab)
+    x, g, lam = rates_point(T, lt, s[0], s[1], s[2], s[3], s[4], s[5], s[6], p, ctab, xtab)
     if mode == MODE_NET:
         return g - lam
     return u_point(T, s[0], s[2], x, p) - u0 - c * (g - lam)
@@ -136,7 +136,8 @@ def _T_from_u_one(u0, s, p, ctab, xtab):
 def _step_one(T0, u0, dt, s, p, ctab, xtab):
     """Backward-Euler step of one particle from (T0, u0(T0)); returns T1."""
     lt0 = np.log10(T0)
-    x, g, lam = rates_point(T0, lt0, s[0], s[1], s[2], s[3], s[4], s[5], p, ctab, xtab)
+    x, g, lam = rates_point(T0, lt0, s[0], s[1], s[2], s[3], s[4], s[5], s[6], p, ctab,
+                            xtab)
     net = g - lam
     if dt <= 0.0 or net == 0.0:
         return T0
@@ -170,21 +171,21 @@ def _step_one(T0, u0, dt, s, p, ctab, xtab):
     return 10.0 ** _illinois(MODE_STEP, a, b, fa, fb, ftol, s, u0, c, p, ctab, xtab)
 
 
-def _step_T_py(n, T, dt, G0, Z, p, ctab, xtab):
+def _step_T_py(n, T, dt, G0, Z, xh, p, ctab, xtab):
     out = np.empty(n.size)
     for i in prange(n.size):
-        s = _particle(n[i], G0[i], Z[i], p)
+        s = _particle(n[i], G0[i], Z[i], xh[i], p)
         T0 = _clamp_T(T[i])
         u0 = u_point(T0, n[i], Z[i], _x_e(np.log10(T0), s, p, xtab), p)
         out[i] = _step_one(T0, u0, dt[i], s, p, ctab, xtab)
     return out
 
 
-def _step_u_py(n, u, dt, G0, Z, p, ctab, xtab):
+def _step_u_py(n, u, dt, G0, Z, xh, p, ctab, xtab):
     T1 = np.empty(n.size)
     u1 = np.empty(n.size)
     for i in prange(n.size):
-        s = _particle(n[i], G0[i], Z[i], p)
+        s = _particle(n[i], G0[i], Z[i], xh[i], p)
         T0 = _T_from_u_one(u[i], s, p, ctab, xtab)
         u0 = u[i]
         if T0 == T_MIN or T0 == T_MAX:   # u outside the tables' range: clamp it
@@ -197,10 +198,10 @@ def _step_u_py(n, u, dt, G0, Z, p, ctab, xtab):
     return T1, u1
 
 
-def _T_from_u_py(n, u, G0, Z, p, ctab, xtab):
+def _T_from_u_py(n, u, G0, Z, xh, p, ctab, xtab):
     out = np.empty(n.size)
     for i in prange(n.size):
-        out[i] = _T_from_u_one(u[i], _particle(n[i], G0[i], Z[i], p), p, ctab, xtab)
+        out[i] = _T_from_u_one(u[i], _particle(n[i], G0[i], Z[i], xh[i], p), p, ctab, xtab)
     return out
 
 
@@ -219,21 +220,22 @@ def _equilibrium_one(T_start, s, p, ctab, xtab):
     return 10.0 ** _illinois(MODE_NET, a, b, fa, fb, 0.0, s, 0.0, 0.0, p, ctab, xtab)
 
 
-def _equilibrium_py(n, T_start, G0, Z, p, ctab, xtab):
+def _equilibrium_py(n, T_start, G0, Z, xh, p, ctab, xtab):
     out = np.empty(n.size)
     for i in prange(n.size):
-        out[i] = _equilibrium_one(T_start[i], _particle(n[i], G0[i], Z[i], p), p, ctab, xtab)
+        out[i] = _equilibrium_one(T_start[i], _particle(n[i], G0[i], Z[i], xh[i], p), p, ctab,
+                                  xtab)
     return out
 
 
-def _all_roots_py(n, G0, Z, p, ctab, xtab):
+def _all_roots_py(n, G0, Z, xh, p, ctab, xtab):
     """All T with net = 0 on the table range; roots[i, :count[i]] ascending, and the
     sign of d(net)/dT there (-1: thermally stable at fixed density)."""
     roots = np.full((n.size, MAX_ROOTS), np.nan)
     slope = np.zeros((n.size, MAX_ROOTS))
     count = np.zeros(n.size, dtype=np.int64)
     for i in prange(n.size):
-        s = _particle(n[i], G0[i], Z[i], p)
+        s = _particle(n[i], G0[i], Z[i], xh[i], p)
         a = LOGT_MIN
         fa = _eval(MODE_NET, a, s, 0.0, 0.0, p, ctab, xtab)
         for k in range(1, N_T):
@@ -283,10 +285,11 @@ def _flat_dt(dt, size, shape):
         raise ValueError(f"dt of shape {d.shape} does not broadcast to {shape}") from None
 
 
-def implicit_step(model: ThermalModel, n_H, dt, T=None, u=None, G0=None, Z=None):
+def implicit_step(model: ThermalModel, n_H, dt, T=None, u=None, G0=None, Z=None, x_H2=None):
     """Advance the thermal state by dt [s] at fixed n_H [cm^-3] (backward Euler, module doc).
 
-    Give either ``T`` [K] (returns T1 [K]) or ``u`` [erg g^-1] (returns (T1, u1)).
+    Give either ``T`` [K] (returns T1 [K]) or ``u`` [erg g^-1] (returns (T1, u1)); x_H2 =
+    n_H2/n_H (held over the step) for a model with h2_cooling.
     Starting values outside [T_MIN, T_MAX] are clamped; never raises for out-of-range T.
     """
     if (T is None) == (u is None):
@@ -295,16 +298,18 @@ def implicit_step(model: ThermalModel, n_H, dt, T=None, u=None, G0=None, Z=None)
         t = np.asarray(T, dtype=float)
         if not np.all(np.isfinite(t)):
             raise ValueError("T must be finite")
-        shape, (n, g, z, t) = model.broadcast(n_H, np.maximum(t, 0.0), G0, Z, check_T=False)
+        shape, (n, g, z, t, xh) = model.broadcast(n_H, np.maximum(t, 0.0), G0, Z,
+                                                  check_T=False, x_H2=x_H2)
         d = _flat_dt(dt, n.size, shape)
-        return _kernel("step_T", n.size)(n, t, d, g, z, model.params, model.cooling_table,
+        return _kernel("step_T", n.size)(n, t, d, g, z, xh, model.params, model.cooling_table,
                        model.xe_table).reshape(shape)
     uu = np.asarray(u, dtype=float)
     if not np.all(np.isfinite(uu)):
         raise ValueError("u must be finite")
-    shape, (n, g, z, uu) = model.broadcast(n_H, uu, G0, Z, check_T=False)
+    shape, (n, g, z, uu, xh) = model.broadcast(n_H, uu, G0, Z, check_T=False, x_H2=x_H2)
     d = _flat_dt(dt, n.size, shape)
-    T1, u1 = _kernel("step_u", n.size)(n, uu, d, g, z, model.params, model.cooling_table, model.xe_table)
+    T1, u1 = _kernel("step_u", n.size)(n, uu, d, g, z, xh, model.params, model.cooling_table,
+                                       model.xe_table)
     return T1.reshape(shape), u1.reshape(shape)
 
 
@@ -313,13 +318,13 @@ def temperature_from_energy(model: ThermalModel, n_H, u, G0=None, Z=None) -> np.
     uu = np.asarray(u, dtype=float)
     if not np.all(np.isfinite(uu)):
         raise ValueError("u must be finite")
-    shape, (n, g, z, uu) = model.broadcast(n_H, uu, G0, Z, check_T=False)
-    return _kernel("T_from_u", n.size)(n, uu, g, z, model.params, model.cooling_table,
+    shape, (n, g, z, uu, xh) = model.broadcast(n_H, uu, G0, Z, check_T=False)
+    return _kernel("T_from_u", n.size)(n, uu, g, z, xh, model.params, model.cooling_table,
                      model.xe_table).reshape(shape)
 
 
 def equilibrium_temperature(model: ThermalModel, n_H, T_start=1e4, G0=None,
-                            Z=None) -> np.ndarray:
+                            Z=None, x_H2=None) -> np.ndarray:
     """The first temperature with Gamma = Lambda reached from T_start at fixed n_H.
 
     Marches from T_start in the direction the net rate points to (the equilibrium the gas
@@ -329,24 +334,25 @@ def equilibrium_temperature(model: ThermalModel, n_H, T_start=1e4, G0=None,
     ts = np.asarray(T_start, dtype=float)
     if not np.all(np.isfinite(ts)) or np.any(ts <= 0):
         raise ValueError("T_start must be finite and > 0 K")
-    shape, (n, g, z, ts) = model.broadcast(n_H, ts, G0, Z, check_T=False)
-    return _kernel("equilibrium", n.size)(n, ts, g, z, model.params, model.cooling_table,
+    shape, (n, g, z, ts, xh) = model.broadcast(n_H, ts, G0, Z, check_T=False, x_H2=x_H2)
+    return _kernel("equilibrium", n.size)(n, ts, g, z, xh, model.params, model.cooling_table,
                         model.xe_table).reshape(shape)
 
 
-def equilibrium_roots(model: ThermalModel, n_H, G0=None, Z=None):
+def equilibrium_roots(model: ThermalModel, n_H, G0=None, Z=None, x_H2=None):
     """All equilibrium temperatures at each n_H over the tables' range.
 
     Returns (roots, stable): arrays of shape (..., MAX_ROOTS), NaN-padded, T ascending;
     ``stable`` is True where d(Gamma - Lambda)/dT < 0 (stable at fixed density).
     """
-    shape, (n, g, z) = model.broadcast(n_H, None, G0, Z)
-    roots, slope, _ = _kernel("all_roots", n.size)(n, g, z, model.params, model.cooling_table, model.xe_table)
+    shape, (n, g, z, xh) = model.broadcast(n_H, None, G0, Z, x_H2=x_H2)
+    roots, slope, _ = _kernel("all_roots", n.size)(n, g, z, xh, model.params,
+                                                   model.cooling_table, model.xe_table)
     return (roots.reshape(shape + (MAX_ROOTS,)),
             (slope < 0).reshape(shape + (MAX_ROOTS,)))
 
 
-def cooling_timestep(model: ThermalModel, n_H, T, fraction=0.1, G0=None, Z=None):
+def cooling_timestep(model: ThermalModel, n_H, T, fraction=0.1, G0=None, Z=None, x_H2=None):
     """Timestep limiter: ``fraction`` * t_cool [s], t_cool = rho u / |Gamma - Lambda|.
 
     The implicit step is stable for any dt; limiting dt to a fraction of t_cool keeps its
@@ -356,7 +362,7 @@ def cooling_timestep(model: ThermalModel, n_H, T, fraction=0.1, G0=None, Z=None)
     if not (np.isfinite(fraction) and fraction > 0):
         raise ValueError(f"fraction = {fraction!r} must be > 0")
     t = np.clip(np.asarray(T, dtype=float), T_MIN, T_MAX)
-    return fraction * model.rates(n_H, t, G0, Z).t_cool
+    return fraction * model.rates(n_H, t, G0, Z, x_H2).t_cool
 
 
 __all__ = ["implicit_step", "temperature_from_energy", "equilibrium_temperature",

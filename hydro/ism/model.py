@@ -48,17 +48,18 @@ Z >= 0 [units of the abundance set]. Anything else raises ValueError.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
 
 from ..units import EV, K_B, M_H
 from .abundances import ABUNDANCE_SETS, check_set_name, composition_constants
-from .cooling import KI_GAMMA, dm72_lambda, ki02_lambda, table_lambda
+from .cooling import KI_GAMMA, dm72_lambda, h2_lambda, ki02_lambda, table_lambda
 from .heating import EPS_CONSTANT, PE_PREFACTOR, e_heat, eps_full, pe_cutoff_factor
 from .ionization import LOGQ_MIN, xe_lookup_log, xe_table
 from .rates import E_SECONDARY
-from .tables import T_MAX, T_MIN, check_table_range, summed_tables
+from .tables import T_MAX, T_MIN, check_table_range, h2_table, summed_tables
 
 MODELS = ("A", "B", "C", "D", "dalgarno-mccray", "koyama-inutsuka")
 ZETA_CR_DEFAULT = 1.8e-17   # s^-1, seed eq. 2.12
@@ -66,8 +67,8 @@ XE_FIXED_DEFAULT = 0.1      # Gerritsen & Icke (1997)
 
 # parameter vector layout shared with the numba kernels
 (P_XE_MODE, P_COOL, P_HEAT, P_ZETA, P_XFIX, P_EPS, P_CUTOFF, P_CRHEAT, P_ESEC, P_YHE,
- P_METALS, P_LOWIP, P_MHHE, P_MMET, P_DUST, P_AC, P_ASI, P_AFE, P_AO) = range(19)
-N_PAR = 19
+ P_METALS, P_LOWIP, P_MHHE, P_MMET, P_DUST, P_AC, P_ASI, P_AFE, P_AO, P_H2COOL) = range(20)
+N_PAR = 20
 XE_SOLVED, XE_FIXED_CIE, XE_FIXED = 0, 1, 2
 COOL_TABLES, COOL_DM, COOL_KI = 0, 1, 2
 HEAT_CONST, HEAT_FULL, HEAT_KI = 0, 1, 2
@@ -92,11 +93,12 @@ def electron_fraction_point(lt, lq, lf, floor, p, xtab):
 
 
 @njit(cache=True)
-def rates_point(T, lt, n, G0, Z, lq, lf, floor, p, ctab, xtab):
+def rates_point(T, lt, n, G0, Z, lq, lf, floor, xh2, p, ctab, xtab):
     """(x_e, Gamma, Lambda) [-, erg cm^-3 s^-1, erg cm^-3 s^-1] at one particle state.
 
     T [K] with lt = log10 T; n = n_H [cm^-3]; G0 [Habing]; Z; (lq, lf, floor) from
-    ``particle_logs``; p the model's parameter vector; ctab, xtab its tables.
+    ``particle_logs``; xh2 = n_H2/n_H (used with h2_cooling); p the model's parameter
+    vector; ctab, xtab its tables.
     """
     x = electron_fraction_point(lt, lq, lf, floor, p, xtab)
     cool = int(p[P_COOL])
@@ -106,6 +108,8 @@ def rates_point(T, lt, n, G0, Z, lq, lf, floor, p, ctab, xtab):
         lam = n * n * dm72_lambda(T, x, Z * p[P_AC], Z * p[P_ASI], Z * p[P_AFE], Z * p[P_AO])
     else:
         lam = n * n * ki02_lambda(T)
+    if xh2 > 0.0 and p[P_H2COOL] != 0.0:
+        lam += n * n * xh2 * h2_lambda(T, lt, n, ctab)
     heat = int(p[P_HEAT])
     if heat == HEAT_KI:
         return x, n * KI_GAMMA, lam
@@ -135,7 +139,7 @@ def u_point(T, n, Z, x, p):
 
 
 @njit(cache=True)
-def _map_rates(T, n, G0, Z, p, ctab, xtab):
+def _map_rates(T, n, G0, Z, xh2, p, ctab, xtab):
     N = T.size
     x = np.empty(N)
     g = np.empty(N)
@@ -145,7 +149,7 @@ def _map_rates(T, n, G0, Z, p, ctab, xtab):
     for i in range(N):
         lq, lf, floor = particle_logs(n[i], Z[i], p)
         x[i], g[i], lam[i] = rates_point(T[i], np.log10(T[i]), n[i], G0[i], Z[i], lq, lf, floor,
-                                         p, ctab, xtab)
+                                         xh2[i], p, ctab, xtab)
         u[i] = u_point(T[i], n[i], Z[i], x[i], p)
         rho[i] = density_point(n[i], Z[i], p)
     return x, g, lam, u, rho
@@ -201,6 +205,9 @@ class ThermalModel:
                 "full" for eq. 2.16. A-D fix eps by their definition.
     pe_cutoff   multiply eps by Fi's exp(-(T/2e4)^2) (default True; see ``heating``).
     cr_heating  include cosmic-ray heating, eq. 2.17 (default True; not used by KI02).
+    h2_cooling  add the H2-H cooling n_H^2 x_H2 L_H2(T, n_H) (seed ch. 6, [L2021]; default
+                False as in most of the seed's runs); x_H2 = n_H2/n_H per particle is then
+                an input of the rates and the step (``x_H2``, default 0).
     """
 
     model: str = "D"
@@ -212,6 +219,7 @@ class ThermalModel:
     eps: float | str | None = None
     pe_cutoff: bool = True
     cr_heating: bool = True
+    h2_cooling: bool = False
     params: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -255,14 +263,16 @@ class ThermalModel:
         p[P_YHE], p[P_METALS], p[P_LOWIP] = c["y_He"], c["metals"], c["low_ip"]
         p[P_MHHE], p[P_MMET], p[P_DUST] = c["mass_HHe"], c["mass_metals"], c["dust"]
         p[P_AC], p[P_ASI], p[P_AFE], p[P_AO] = c["A_C"], c["A_Si"], c["A_Fe"], c["A_O"]
+        p[P_H2COOL] = float(bool(self.h2_cooling))
         p.setflags(write=False)
         object.__setattr__(self, "params", p)
 
     # --- data the kernels need -----------------------------------------------------------
     @property
     def cooling_table(self) -> np.ndarray:
-        """Summed per-element tables of the abundance set, shape (3, 160)."""
-        return summed_tables(self.abundances)
+        """Summed per-element tables of the abundance set, shape (3, 160); with h2_cooling
+        the 9 density rows of the H2 table follow (shape (12, 160), cooling.H2_ROW0)."""
+        return _cooling_table(self.abundances, bool(self.h2_cooling))
 
     @property
     def xe_table(self) -> np.ndarray:
@@ -277,16 +287,22 @@ class ThermalModel:
     def with_(self, **changes) -> "ThermalModel":
         """A copy with some parameters changed."""
         kw = {k: getattr(self, k) for k in ("model", "abundances", "Z", "G0", "zeta_cr",
-                                            "x_e", "eps", "pe_cutoff", "cr_heating")}
+                                            "x_e", "eps", "pe_cutoff", "cr_heating",
+                                            "h2_cooling")}
         kw.update(changes)
         return ThermalModel(**kw)
 
     # --- input handling ------------------------------------------------------------------
-    def broadcast(self, n_H, T=None, G0=None, Z=None, check_T=True):
-        """Validate and broadcast per-particle inputs to flat float64 arrays + shape."""
+    def broadcast(self, n_H, T=None, G0=None, Z=None, check_T=True, x_H2=None):
+        """Validate and broadcast per-particle inputs to flat float64 arrays + shape:
+        (shape, [n_H, G0, Z, (T,) x_H2])."""
         n = _as_float_array("n_H", n_H, 0.0, lo_inclusive=False)
         g = _as_float_array("G0", self.G0 if G0 is None else G0, 0.0)
         z = _as_float_array("Z", self.Z if Z is None else Z, 0.0)
+        xh = _as_float_array("x_H2", 0.0 if x_H2 is None else x_H2, 0.0)
+        if np.any(xh > 0.5):
+            raise ValueError(f"x_H2 = n_H2/n_H = {float(xh.max())!r} is invalid: it must be "
+                             "<= 0.5 (all hydrogen molecular); pass f_H2 / 2")
         arrs = [n, g, z]
         if T is not None:
             t = np.asarray(T, dtype=float)
@@ -295,6 +311,7 @@ class ThermalModel:
                     raise ValueError("T must be finite")
                 check_table_range(t)
             arrs.append(t)
+        arrs.append(xh)
         try:
             b = np.broadcast_arrays(*arrs)
         except ValueError as exc:
@@ -305,10 +322,11 @@ class ThermalModel:
         return shape, flat
 
     # --- evaluation ----------------------------------------------------------------------
-    def rates(self, n_H, T, G0=None, Z=None) -> Rates:
-        """x_e, Gamma, Lambda, u, rho, mu at n_H [cm^-3], T [K] (arrays broadcast)."""
-        shape, (n, g, z, t) = self.broadcast(n_H, T, G0, Z)
-        x, gam, lam, u, rho = _map_rates(t, n, g, z, self.params, self.cooling_table,
+    def rates(self, n_H, T, G0=None, Z=None, x_H2=None) -> Rates:
+        """x_e, Gamma, Lambda, u, rho, mu at n_H [cm^-3], T [K] (arrays broadcast); x_H2 =
+        n_H2/n_H for the optional H2 cooling."""
+        shape, (n, g, z, t, xh) = self.broadcast(n_H, T, G0, Z, x_H2=x_H2)
+        x, gam, lam, u, rho = _map_rates(t, n, g, z, xh, self.params, self.cooling_table,
                                          self.xe_table)
         mu = 1.5 * K_B * t / (u * M_H)
         r = lambda a: a.reshape(shape)  # noqa: E731
@@ -318,13 +336,13 @@ class ThermalModel:
         """x_e = n_e / n_H of the model."""
         return self.rates(n_H, T, Z=Z).x_e
 
-    def net_rate(self, n_H, T, G0=None, Z=None) -> np.ndarray:
+    def net_rate(self, n_H, T, G0=None, Z=None, x_H2=None) -> np.ndarray:
         """Gamma - Lambda [erg cm^-3 s^-1]."""
-        return self.rates(n_H, T, G0, Z).net
+        return self.rates(n_H, T, G0, Z, x_H2).net
 
-    def cooling_time(self, n_H, T, G0=None, Z=None) -> np.ndarray:
+    def cooling_time(self, n_H, T, G0=None, Z=None, x_H2=None) -> np.ndarray:
         """t_cool = rho u / |Gamma - Lambda| [s]."""
-        return self.rates(n_H, T, G0, Z).t_cool
+        return self.rates(n_H, T, G0, Z, x_H2).t_cool
 
     def hydrogen_density(self, rho, Z=None) -> np.ndarray:
         """n_H [cm^-3] of gas with mass density rho [g cm^-3] (inverse of density_point)."""
@@ -349,22 +367,33 @@ class ThermalModel:
         from .integrate import temperature_from_energy
         return temperature_from_energy(self, n_H, u, Z=Z)
 
-    def step(self, n_H, dt, T=None, u=None, G0=None, Z=None):
+    def step(self, n_H, dt, T=None, u=None, G0=None, Z=None, x_H2=None):
         """Implicit energy update over dt [s] (see ``integrate.implicit_step``)."""
         from .integrate import implicit_step
-        return implicit_step(self, n_H, dt, T=T, u=u, G0=G0, Z=Z)
+        return implicit_step(self, n_H, dt, T=T, u=u, G0=G0, Z=Z, x_H2=x_H2)
 
-    def equilibrium_temperature(self, n_H, T_start=1e4, G0=None, Z=None) -> np.ndarray:
+    def equilibrium_temperature(self, n_H, T_start=1e4, G0=None, Z=None,
+                                x_H2=None) -> np.ndarray:
         """First equilibrium temperature reached from T_start (see ``integrate``)."""
         from .integrate import equilibrium_temperature
-        return equilibrium_temperature(self, n_H, T_start=T_start, G0=G0, Z=Z)
+        return equilibrium_temperature(self, n_H, T_start=T_start, G0=G0, Z=Z, x_H2=x_H2)
 
     def describe(self) -> dict:
         """Parameters as a plain dict (for snapshots and JSON output)."""
         return {"model": self.model, "abundances": self.abundances, "Z": self.Z,
                 "G0": self.G0, "zeta_cr": self.zeta_cr, "x_e": self.x_e_fixed,
                 "eps": self.eps if self.model == "dalgarno-mccray" else None,
-                "pe_cutoff": self.pe_cutoff, "cr_heating": self.cr_heating}
+                "pe_cutoff": self.pe_cutoff, "cr_heating": self.cr_heating,
+                "h2_cooling": self.h2_cooling}
+
+
+@lru_cache(maxsize=None)
+def _cooling_table(abundances: str, h2: bool) -> np.ndarray:
+    if not h2:
+        return summed_tables(abundances)
+    t = np.ascontiguousarray(np.vstack([summed_tables(abundances), h2_table()]))
+    t.setflags(write=False)
+    return t
 
 
 __all__ = ["ThermalModel", "Rates", "MODELS", "ZETA_CR_DEFAULT", "T_MIN", "T_MAX",

@@ -4,7 +4,8 @@ Files ``data/X.cool`` (electron impact, L^e_X) and ``data/X.Hcool`` (neutral-H i
 for X in H, He, C, N, O, Ne, Si, Fe: rows ``log10(T/K)  log10(L / erg cm^3 s^-1)`` on the
 grid log T = 1.00, 1.05, ..., 8.95 (160 nodes), L per unit abundance of X (number relative
 to H) with X's ionization stages in collisional ionization equilibrium. Shorter files cover
-the start of the grid; beyond their last row the rate is zero. See ``data/README.md``.
+the start of the grid; beyond their last row the rate is zero. ``data/H2.Hcool``: the H2-H
+cooling of the optional H2 cooling (``h2_table``). See ``data/README.md``.
 
 Like Fi, values are interpolated *linearly in T* between grid nodes. Because that
 interpolation is linear in the tabulated values, an abundance-weighted sum of tables is
@@ -78,6 +79,35 @@ def summed_tables(name: str = "solar") -> np.ndarray:
     return out
 
 
+H2_LOGN_MIN = 0.30103     # H2 table: first density node, log10 cm^-3 (n_H = 2)
+H2_DLOGN = 0.5            # density spacing, dex
+H2_N_N = 9                # density nodes: n_H = 2 .. 2e4 cm^-3
+H2_N_T = 61               # temperature nodes: log T = 1.00 .. 4.00 (the grid's first 61)
+
+
+@lru_cache(maxsize=None)
+def h2_table() -> np.ndarray:
+    """Fi's H2-H cooling L_H2(T, n_H) [erg cm^3 s^-1, per unit n_H2/n_H] (data/H2.Hcool,
+    Le Bourlot et al. 1999), shape (9, 160): one row per density node
+    n_j = 10^(0.30103 + 0.5 j) on the full T grid; above 1e4 K, the table's end, the value
+    at 1e4 K (Fi clamps T there too; H2 is dissociated in such gas anyway)."""
+    with open(DATA_DIR / "H2.Hcool") as fh:
+        nt, nn = (int(v) for v in fh.readline().split()[:2])
+        rows = np.loadtxt(fh, max_rows=nt * nn)
+    if (nt, nn) != (H2_N_T, H2_N_N) or rows.shape != (nt * nn, 3):
+        raise ValueError(f"H2.Hcool: expected a {H2_N_T} x {H2_N_N} table, got {nt} x {nn}")
+    logt = rows[:, 0].reshape(nn, nt)
+    logn = rows[:, 1].reshape(nn, nt)
+    if np.abs(logt - np.log10(T_GRID[:nt])[None, :]).max() > 1e-4 or \
+            np.abs(logn[:, 0] - (H2_LOGN_MIN + H2_DLOGN * np.arange(nn))).max() > 1e-4:
+        raise ValueError("H2.Hcool: the T or n columns are not the expected grid")
+    out = np.empty((nn, N_T))
+    out[:, :nt] = 10.0 ** rows[:, 2].reshape(nn, nt)
+    out[:, nt:] = out[:, nt - 1:nt]
+    out.setflags(write=False)
+    return out
+
+
 @njit(cache=True)
 def grid_weight(T, lt):
     """(i, w): cell index and linear-in-T weight of temperature T (lt = log10 T), clamped."""
@@ -131,5 +161,5 @@ def check_table_range(T) -> None:
                          f"range [{T_MIN:g}, {T_MAX:.4g}] K")
 
 
-__all__ = ["T_MIN", "T_MAX", "T_GRID", "LOGT_MIN", "DLOGT", "N_T", "element_tables",
+__all__ = ["T_MIN", "T_MAX", "T_GRID", "LOGT_MIN", "DLOGT", "N_T", "element_tables", "h2_table",
            "summed_tables", "element_cooling", "interp_T", "check_table_range", "DATA_DIR"]
