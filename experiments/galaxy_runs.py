@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 
 SMALL = ["ic.n=20000", "ic.n_star=20000"]
+H2SMALL = ["ic.n=20000", "ic.n_star=10000", "effects.star_formation.m_ref=2.5e5 Msun"]
+H2SOLAR = ["effects.cooling.Z=1", "effects.uv_field.Z=0.02"]
 
 # name: (scene, overrides, t_end, transient for SFR/<SFR> [Myr])
 JOBS = {
@@ -34,6 +36,14 @@ JOBS = {
     "bcd-a2-small": ("bcd-a2", SMALL, "500 Myr", 200),
     "bcd-b2-small": ("bcd-b2", SMALL, "500 Myr", 200),
     "bcd-b1-small": ("bcd-b1", SMALL, "500 Myr", 200),
+    # ch. 6: the mu x Z grid of the H2 dwarf at 1/10 of its N (m_gas 5000 Msun, seed ~500)
+    "h2-mu3.5-z0.2-small": ("dwarf-h2", H2SMALL, "100 Myr", 50),
+    "h2-mu17.5-z0.2-small": ("dwarf-h2", H2SMALL + ["effects.h2.mu=17.5"], "100 Myr", 50),
+    "h2-mu3.5-z1-small": ("dwarf-h2", H2SMALL + H2SOLAR, "100 Myr", 50),
+    "h2-mu17.5-z1-small": ("dwarf-h2", H2SMALL + H2SOLAR + ["effects.h2.mu=17.5"], "100 Myr",
+                           50),
+    "h2-cool-z1-small": ("dwarf-h2", H2SMALL + H2SOLAR + ["effects.cooling.h2_cooling=true"],
+                         "100 Myr", 50),
     # ch. 3.5: the feedback methods in the dIrr
     "dirr-kf": ("dirr-feedback", ["effects.feedback.method=kf"], "300 Myr", 100),
     "dirr-pp": ("dirr-feedback", ["effects.feedback.method=pp"], "300 Myr", 100),

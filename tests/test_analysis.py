@@ -208,6 +208,34 @@ def test_analyse_cli_on_a_synthetic_run(tmp_path, capsys):
     assert b["W_halo"][0] == pytest.approx(W, rel=1e-12)
 
 
+def test_h2_diagnostics_of_a_known_molecular_core(tmp_path):
+    """f_H2 = 0.5 inside 1 kpc of an exponential gas disk (R_d 1 kpc), 0 outside: the
+    global fraction is half the hydrogen inside 1 kpc, f_H2(R) is the step, the pixels'
+    f_H2 rises with the column, HI loses the H2, f_H2(t) is constant."""
+    run = S.write_run(tmp_path / "h2", S.DiskModel(n_gas=3000, n_star=500, h2_radius=1.0))
+    out = tmp_path / "out"
+    assert main(["analyse", str(run), "--out", str(out), "--pixels", "48", "--power-pixels",
+                 "64", "--quiet"]) == 0
+    d = json.loads((out / "analysis.json").read_text())
+    assert (out / "h2_0001.png").exists() and (out / "h2_time.png").exists()
+    gal = load(run / "snapshot_0001.hdf5")
+    inside = (gal.g("f_H2") > 0).mean()            # equal masses: the mass fraction
+    h2 = d["per_snapshot"]["snapshot_0001"]["H2"]
+    assert h2["f_H2"] == pytest.approx(0.5 * inside, rel=1e-12)
+    assert h2["M_H2"] == pytest.approx(0.5 * inside * 1e8 * gal.X_H, rel=1e-12)
+    # expected 0.5 (1 - 2/e) = 0.132 for the Gamma(2) radii
+    assert h2["f_H2"] == pytest.approx(0.5 * (1 - 2 / np.e), abs=4 * 0.5 * 0.44 / np.sqrt(3000))
+    Re, fR = np.array(h2["R_edges"]), np.array(h2["f_H2_R"], float)
+    # the step, but for the analysis' centre of mass being ~R_d/sqrt(N) off the disk's
+    assert np.all(fR[Re[1:] <= 0.95] == 0.5) and np.all(fR[Re[:-1] >= 1.05] == 0.0)
+    med = np.array(h2["f_H2_N_median"], float)
+    ok = np.isfinite(med)
+    assert med[ok][-1] > 0.4 and med[ok][0] < 0.05      # the core is the high column
+    assert d["h2_time"]["f_H2"] == [pytest.approx(h2["f_H2"])] * 2
+    snap = d["per_snapshot"]["snapshot_0001"]["HI"]
+    assert snap["M_HI"] == pytest.approx(1e8 * 0.99 * gal.X_H * (1 - 0.5 * inside), rel=1e-12)
+
+
 def test_analyse_without_stars_or_cooling_skips_and_says_so(tmp_path, capsys):
     run = S.write_run(tmp_path / "bare", S.DiskModel(n_gas=800, n_star=0),
                       cooling_fields=False, stars=False)

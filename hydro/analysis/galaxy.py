@@ -17,12 +17,14 @@ all particles; ``vcentre`` is the mass-weighted mean velocity. Fields a run did 
 
 Neutral hydrogen (seed: "HI from x_e" [L1062]):
 
-    m_HI = m X_H (1 - x_e),   clipped to [0, m X_H],   X_H = 1 / (mass_HHe + Z mass_metals)
+    m_HI = m X_H (1 - x_e) (1 - f_H2),   clipped to [0, m X_H],
+    X_H = 1 / (mass_HHe + Z mass_metals),   m_H2 = m X_H f_H2
 
 the hydrogen mass fraction of the cooling model's abundances (hydro.ism.abundances; the mass
 per H nucleus is m_H (mass_HHe + Z mass_metals), so n_H = rho X_H / m_H). x_e counts all
 free electrons (also those of He and metals), so 1 - x_e slightly underestimates x_HI in
 partly ionised gas; a run without ElectronFraction has its gas counted as neutral (noted).
+f_H2 is the h2 effect's H2Fraction (extra "f_H2", "m_H2"; None without the effect).
 """
 from __future__ import annotations
 
@@ -193,6 +195,14 @@ def load(path) -> Galaxy:
             e["m_HI"] = gal.gas.mass * gal.X_H
         else:
             e["m_HI"] = gal.gas.mass * gal.X_H * np.clip(1.0 - xe, 0.0, 1.0)
+        try:
+            f2 = np.clip(np.asarray(snap.gas("H2Fraction"), float), 0.0, 1.0)
+        except KeyError:
+            f2 = None
+        e["f_H2"] = f2
+        if f2 is not None:
+            e["m_H2"] = gal.gas.mass * gal.X_H * f2
+            e["m_HI"] = e["m_HI"] * (1.0 - f2)
         if e["T"] is None:
             notes.append("no Temperature field (no cooling): phase diagrams, phase fractions, "
                          "the temperature cut and thermal line widths are skipped")

@@ -30,6 +30,11 @@ Of each selected snapshot NNNN (default: the last):
                           the N_HI- and dispersion-against-H-alpha pixel scatter (Figs 3.8, 3.9)
     ubv_NNNN.png          U B V composite (RGB = V B U) and U-B, B-V against R (Figs 5.8-5.10)
     rotation_NNNN.png     rotation curve, surface densities and Toomre Q(R) of gas and stars
+    h2_NNNN.png           (runs with the h2 effect) face-on H2 column divided by the global
+                          f_H2 (Fig. 6.6), f_H2 against R and |z| (Figs 6.4, 6.5) and the
+                          pixels' f_H2 against the total hydrogen column (Fig. 6.10)
+
+and, with the h2 effect, h2_time.png: the global f_H2 against t (Figs 6.3, 6.8, 6.9).
 
 A figure that a snapshot cannot give (no stars, no stars of known age, no Temperature) is
 skipped and named with its reason in the JSON's "skipped" (and on the terminal).
@@ -52,6 +57,7 @@ from ..schema import InputError
 from ..stars.ssp import ssp
 from ..units import KM, KPC, MSUN
 from . import budget as B
+from . import h2 as H2
 from . import maps as M
 from . import phases as P
 from . import profiles as R
@@ -641,6 +647,53 @@ def rotation_figure(gal, grid, opts, tag, out):
     return res
 
 
+def h2_figure(gal, grid, tag, out):
+    """Seed ch. 6's H2 diagnostics (hydro.analysis.h2) of one snapshot; returns numbers."""
+    plt = _plt()
+    g = gal.gas
+    e = g.extra
+    m_H, m_H2 = g.mass * gal.X_H, e["m_H2"]
+    f = H2.global_fraction(m_H, m_H2)
+    R = np.hypot(g.pos[:, 0], g.pos[:, 1])
+    Re = np.linspace(0.0, grid.half, 25)
+    ze = np.linspace(0.0, min(grid.half, 2.0), 21)
+    fR, MR = H2.binned_fraction(R, m_H, m_H2, Re)
+    fz, Mz = H2.binned_fraction(np.abs(g.pos[:, 2]), m_H, m_H2, ze)
+    S_H = M.surface_density(g.pos[:, 0], g.pos[:, 1], e["h"], m_H, grid)
+    S_H2 = M.surface_density(g.pos[:, 0], g.pos[:, 1], e["h"], m_H2, grid)
+    N_H = M.column_cm2(S_H)                  # all hydrogen nuclei
+    N_H2 = M.column_cm2(S_H2)                # the hydrogen nuclei in molecules
+    Ne = np.arange(18.0, 23.01, 0.25)
+    med, lo, hi, cnt = H2.column_relation(N_H, N_H2, Ne)
+    thr = H2.column_threshold(Ne, med)
+    fig, ax = plt.subplots(2, 2, figsize=(11, 9))
+    if f > 0:
+        _log_image(ax[0, 0], S_H2 / f, grid, "log Sigma_H2 / f_H2 [Msun/kpc^2]",
+                   vmin=max(S_H2.max() / f * 1e-4, 1e-300))
+    ax[0, 0].set_title(_title(f"face-on H2 column / global f_H2 (f_H2 = {f:.3g})", gal),
+                       fontsize=9)
+    Rc, zc = 0.5 * (Re[1:] + Re[:-1]), 0.5 * (ze[1:] + ze[:-1])
+    ax[0, 1].semilogy(Rc, fR, "o-")
+    _label(ax[0, 1], "R [kpc]", "f_H2 (mass-weighted)", _title("f_H2 against radius", gal),
+           fontsize=9)
+    ax[1, 0].semilogy(zc, fz, "o-")
+    _label(ax[1, 0], "|z| [kpc]", "f_H2 (mass-weighted)", _title("f_H2 against height", gal),
+           fontsize=9)
+    Nc = 0.5 * (Ne[1:] + Ne[:-1])
+    ax[1, 1].fill_between(Nc, lo, hi, alpha=0.3, label="10-90 % of the pixels")
+    ax[1, 1].plot(Nc, med, "o-", label="median")
+    ax[1, 1].set_yscale("log")
+    _label(ax[1, 1], "log N_H [cm^-2] (all hydrogen, face-on)", "pixel f_H2",
+           _title("f_H2 against the total column", gal), fontsize=9, legend=8)
+    fig.tight_layout()
+    _save(fig, out / f"h2_{tag}.png")
+    return {"f_H2": f, "M_H2": float(m_H2.sum()), "R_edges": _finite(Re), "f_H2_R": _finite(fR),
+            "z_edges": _finite(ze), "f_H2_z": _finite(fz), "logN_edges": _finite(Ne),
+            "f_H2_N_median": _finite(med), "f_H2_N_p10": _finite(lo),
+            "f_H2_N_p90": _finite(hi), "pixels": cnt.tolist(),
+            "logN_threshold_1pc": thr}
+
+
 def analyse_snapshot(gal: Galaxy, opts: Options, out: Path, tag: str, skipped: dict,
                      progress: Progress | None = None) -> dict:
     """The per-snapshot figures of the module docstring for one :class:`Galaxy`, written to
@@ -701,6 +754,8 @@ def analyse_snapshot(gal: Galaxy, opts: Options, out: Path, tag: str, skipped: d
     res["rotation"] = rotation_figure(gal, grid, opts, tag, out)
     timings["rotation"] = time.time() - t0
     step("rotation curve and Q")
+    if gal.g("f_H2") is not None:
+        res["H2"] = h2_figure(gal, grid, tag, out)
     res["timings_s"] = timings
     return res
 
@@ -735,7 +790,8 @@ def analyse_run(run_dir, opts: Options | None = None, out=None, quiet=False) -> 
     sf_density {R_edges [kpc], t_edges [Myr], time_average [Msun/yr/kpc^2], R90 [kpc]}},
     budget: {time, E_kin, E_th, W_self, W_halo, E, radiated, injected, sf_removed, drift,
     drift_rel [erg; 1], p_abs, p_scale [Msun km/s], p_rel, L_z [Msun kpc km/s]} per snapshot,
-    phases_time: {time, cold, cool, warm, hot}, per_snapshot: {file stem: numbers of
+    phases_time: {time, cold, cool, warm, hot}, h2_time: {time, f_H2} (with the h2
+    effect), per_snapshot: {file stem: numbers of
     :func:`analyse_snapshot`}, skipped: {figure: reason}, notes, figures, wall_s."""
     t_start = time.time()
     opts = opts or Options()
@@ -745,7 +801,7 @@ def analyse_run(run_dir, opts: Options | None = None, out=None, quiet=False) -> 
     out = Path(out) if out is not None else run_dir / "analysis"
     out.mkdir(parents=True, exist_ok=True)
     progress = Progress(len(paths) + 5 * len(chosen) + 1, quiet=quiet)
-    skipped, per, rows, fracs, times = {}, {}, [], [], []
+    skipped, per, rows, fracs, times, h2t = {}, {}, [], [], [], []
     last = None
     for path in paths:
         gal = load(path)
@@ -753,6 +809,8 @@ def analyse_run(run_dir, opts: Options | None = None, out=None, quiet=False) -> 
         if gal.gas is not None and gal.g("T") is not None:
             fracs.append({"time": gal.time, **P.phase_fractions(gal.g("T"), gal.gas.mass)})
         times.append(gal.time)
+        if gal.g("f_H2") is not None:
+            h2t.append((gal.time, H2.global_fraction(gal.gas.mass * gal.X_H, gal.g("m_H2"))))
         progress.step(f"{path.name}: budget")
         if path in chosen:
             per[path.stem] = analyse_snapshot(gal, opts, out, path.stem.split("_")[-1],
@@ -766,6 +824,15 @@ def analyse_run(run_dir, opts: Options | None = None, out=None, quiet=False) -> 
     budget_part(rows, fracs, _run_name(last), out, numbers, run_dir, last.units)
     if fracs:
         numbers["phases_time"] = {k: [f[k] for f in fracs] for k in fracs[0]}
+    if h2t:
+        numbers["h2_time"] = {"time": [a for a, _ in h2t], "f_H2": [b for _, b in h2t]}
+        plt = _plt()
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.semilogy(*zip(*h2t), ".-")
+        _label(ax, "t [Myr]", "global f_H2 (mass of H in H2 / all H)",
+               _title("molecular fraction against time", _run_name(last), last.time))
+        fig.tight_layout()
+        _save(fig, out / "h2_time.png")
     progress.step("star formation and budget")
     numbers["per_snapshot"] = per
     numbers["skipped"] = skipped

@@ -10,8 +10,8 @@ on circular orbits of a rotation curve v_c(R) = v0 R / sqrt(R^2 + r_c^2) (r_c = 
 plus isotropic Gaussian random velocities of dispersion sigma, every particle accelerated by
 -v_c^2 / R in the plane (the Acceleration field: stars' v_c_acc = v_c). The gas has the
 analytic density, h = (3 N_nb m / (32 pi rho))^(1/3) (N_nb = 50 within the support 2h), one
-temperature T and electron fraction x_e; stars have ages uniform in [0, age_max] (BirthTime
-= t - age). Units: the code system (kpc, Msun, km/s).
+temperature T and electron fraction x_e (and, with h2_radius > 0, H2Fraction = h2_fraction
+inside h2_radius); stars have ages uniform in [0, age_max] (BirthTime = t - age). Units: the code system (kpc, Msun, km/s).
 """
 from __future__ import annotations
 
@@ -47,6 +47,8 @@ class DiskModel:
     mu: float = 1.3                  # for u = k T / ((gamma - 1) mu m_H)
     seed: int = 0
     halo: dict | None = None         # a static halo's parameters (effects.halo, code units)
+    h2_radius: float = 0.0           # > 0: H2Fraction = h2_fraction inside it, 0 outside
+    h2_fraction: float = 0.5
 
     def v_c(self, R):
         """The rotation curve [km/s] at R [kpc]."""
@@ -104,6 +106,10 @@ def disk_galaxy(model: DiskModel | None = None, t: float = 100.0):
     gas_fields = {"Density": rho_code,
                   "SmoothingLength": (3 * 50 * mg / (32 * np.pi * rho_code)) ** (1 / 3),
                   "InternalEnergy": np.full(m.n_gas, u)}
+    if m.h2_radius > 0:
+        Rg = np.hypot(gp[:, 0], gp[:, 1])
+        p.fields["H2Fraction"] = np.concatenate(
+            [np.where(Rg < m.h2_radius, m.h2_fraction, 0.0), np.zeros(m.n_star)])
     fields = {"Acceleration": np.vstack([ga, sa])}
     state = {"Simulation": {"effects": [
         {"name": "cooling", "model": "D", "Z": 0.2, "abundances": "solar"},
