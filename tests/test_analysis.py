@@ -232,6 +232,9 @@ def test_h2_diagnostics_of_a_known_molecular_core(tmp_path):
     ok = np.isfinite(med)
     assert med[ok][-1] > 0.4 and med[ok][0] < 0.05      # the core is the high column
     assert d["h2_time"]["f_H2"] == [pytest.approx(h2["f_H2"])] * 2
+    # all gas at 100 K: the cold band holds all the H2 at the global fraction
+    assert h2["by_phase"]["cold"] == {"f_H2": pytest.approx(h2["f_H2"]), "share": 1.0}
+    assert h2["by_phase"]["warm"] == {"f_H2": None, "share": 0.0}
     snap = d["per_snapshot"]["snapshot_0001"]["HI"]
     assert snap["M_HI"] == pytest.approx(1e8 * 0.99 * gal.X_H * (1 - 0.5 * inside), rel=1e-12)
 

@@ -9,6 +9,8 @@ sums, so they are mass-weighted:
     f_H2(R)    the same in cylindrical annuli (Fig. 6.4), f_H2(|z|) in height bins (Fig. 6.5)
     f_H2(N_H)  per map pixel Sigma_H2 / Sigma_H against the face-on hydrogen column N_H
                (Fig. 6.10): the median and the 10-90 % range in log N_H bins
+    by phase   f_H2 of the gas in each temperature band of hydro.analysis.phases, and the
+               share of all H2 each band holds
 
 Units: kpc, Msun, cm^-2.
 """
@@ -62,3 +64,18 @@ def column_threshold(edges, median, level=0.01) -> float | None:
         if rest.any() and above[i:][rest].all() and above[i]:
             return float(c[i])
     return None
+
+
+def by_phase(T, m_H, m_H2) -> dict:
+    """{phase: {"f_H2": M_H2/M_H of the band (None if empty), "share": its part of all H2}}
+    over the temperature bands of hydro.analysis.phases.PHASES."""
+    from .phases import PHASES
+    T = np.asarray(T, float)
+    tot2 = float(np.sum(m_H2))
+    out = {}
+    for name, lo, hi in PHASES:
+        s = (T >= lo) & (T < hi)
+        M, M2 = float(m_H[s].sum()), float(m_H2[s].sum())
+        out[name] = {"f_H2": M2 / M if M > 0 else None,
+                     "share": M2 / tot2 if tot2 > 0 else 0.0}
+    return out

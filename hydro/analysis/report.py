@@ -691,7 +691,8 @@ def h2_figure(gal, grid, tag, out):
             "z_edges": _finite(ze), "f_H2_z": _finite(fz), "logN_edges": _finite(Ne),
             "f_H2_N_median": _finite(med), "f_H2_N_p10": _finite(lo),
             "f_H2_N_p90": _finite(hi), "pixels": cnt.tolist(),
-            "logN_threshold_1pc": thr}
+            "logN_threshold_1pc": thr,
+            "by_phase": H2.by_phase(e["T"], m_H, m_H2) if e["T"] is not None else None}
 
 
 def analyse_snapshot(gal: Galaxy, opts: Options, out: Path, tag: str, skipped: dict,
