@@ -260,7 +260,14 @@ class Runner:
         if self.run_id is None:
             raise InputError(f"{params} has no [run_info] id (written by an older version); "
                              "start a new run in a new folder")
-        diffs = scene_differences(saved, self.resolved)
+        # keys the code gained after the run started are absent from its params.toml: the
+        # saved scene resolved with today's schema gives them their defaults (which is what
+        # the run had, as the code's behaviour before a key existed is its default's)
+        try:
+            saved_now = S.resolve(saved, str(params))
+        except (InputError, ValueError):
+            saved_now = saved
+        diffs = scene_differences(saved_now, self.resolved)
         if diffs:
             raise InputError(f"--resume: the scene differs from the run in {self.out}: "
                              f"{'; '.join(diffs)}. Resume with the saved parameters (e.g. "

@@ -101,6 +101,22 @@ def test_resume_refuses_changed_parameters_and_keeps_the_id(tmp_path):
         Runner(longer, out=out, resume=True, quiet=True)
 
 
+def test_resume_accepts_keys_the_code_gained_since_at_their_defaults(tmp_path):
+    """A run started before a key existed has no such key in its params.toml: it resumes
+    with the key at its default (the old behaviour) and refuses any other value."""
+    out = tmp_path / "a"
+    Runner(S.load("two-phase-box-small", OV), out=out, quiet=True).run(max_steps=2)
+    p = out / "params.toml"
+    text = p.read_text()
+    assert "h2_cooling = false" in text
+    p.write_text(text.replace("h2_cooling = false\n", ""))       # as an older code wrote it
+    Runner(S.load("two-phase-box-small", OV), out=out, resume=True, quiet=True)
+    with pytest.raises(InputError, match="h2_cooling: saved false, now true"):
+        Runner(S.load("two-phase-box-small", OV + ["effects.cooling.h2_cooling=true",
+                                                   "effects.h2.dispersion=fixed"]),
+               out=out, resume=True, quiet=True)
+
+
 def test_resume_refuses_a_folder_that_mixes_runs(tmp_path):
     a = Runner(S.load("two-phase-box-small", OV), out=tmp_path / "a", quiet=True)
     a.run(max_steps=2)
