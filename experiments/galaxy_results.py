@@ -24,6 +24,8 @@ OUT = Path(__file__).parent / "output" / "galaxy_results"
 
 # what the seed says, per run: text, and for the SFR panel a band (lo, hi) or a peak mark
 SEED = {
+    "dwarf-small-pp": ("SFR 0.003-0.03 in bursts, period ~165 Myr, HI sigma 3-10 km/s "
+                       "[L1310-L1334]", (0.003, 0.03), None),
     "dwarf-small-nofb": ("smooth disk, gas motions 2-3 km/s [L1349]", None, None),
     "disk-A-small": ("peak SFR 0.6; steady after ~200 Myr [L617, L631]", None, 0.6),
     "disk-D-small": ("peak SFR 0.4 [L631]", None, 0.4),
@@ -39,9 +41,14 @@ SEED = {
     "dirr-pp": ("sigma > 10 km/s, voids < 1 kpc, N_HI threshold 1-2e20 [L1056, L1085, L1104]",
                 None, None),
     "dirr-sp": ("no sigma > 10 km/s, H-alpha only below 7 km/s [L1085, L1106]", None, None),
+    "h2-mu3.5-z0.2-small": ("f_H2 0.001; SFR ~0.002 [L2028, L2041]", None, None),
+    "h2-mu17.5-z0.2-small": ("f_H2 0.03 [L2028]", None, None),
+    "h2-mu3.5-z1-small": ("f_H2 0.17; SFR ~0.003 [L2028, L2041]", None, None),
+    "h2-mu17.5-z1-small": ("f_H2 0.4 [L2028]", None, None),
+    "h2-cool-z1-small": ("f_H2 with H2 cooling: little change [L2070, L2074]", None, None),
 }
 PANELS = {"ch. 4 dwarf": ("dwarf",), "ch. 2 disk": ("disk",), "ch. 5 BCD grid": ("bcd",),
-          "ch. 3.5 dIrr feedback": ("dirr",)}
+          "ch. 3.5 dIrr feedback and ch. 6 H2 dwarf": ("dirr", "h2")}
 
 
 def summarise(name: str, a: dict) -> dict:
@@ -70,6 +77,8 @@ def summarise(name: str, a: dict) -> dict:
     rot = last.get("rotation", {})
     row["bulk_sigma_3d"] = (rot.get("gas_bulk_dispersion", {}).get("sigma_3d"),
                             rot.get("gas_bulk_dispersion_below_5000K", {}).get("sigma_3d"))
+    h2 = a.get("h2_time")
+    row["f_H2"] = h2["f_H2"][-1] if h2 else None
     drift = a.get("budget", {}).get("drift_rel")
     row["drift_rel_max"] = float(np.nanmax(np.abs(drift))) if drift else None
     return row
@@ -98,7 +107,7 @@ def main(argv=None):
     lines = ["| run | t [Myr] | SFR peak (at Myr) | SFR mean, 10-90 % after transient | "
              "R90 SF [kpc] | HI sigma 10/50/90 [km/s] | gas bulk sigma 3-D, all / < 5000 K "
              "[km/s] | mass < 300 K / warm | "
-             "N_HI of H-alpha pixels 5/50 % | drift | seed |", "|" + "---|" * 11]
+             "N_HI of H-alpha pixels 5/50 % | f_H2 | drift | seed |", "|" + "---|" * 12]
     for name, r in rows.items():
         ph = r["phases"] or {}
         cold = ph.get("cold")
@@ -111,6 +120,7 @@ def main(argv=None):
             f"{fmt(r['bulk_sigma_3d'][0], '{:.1f}')} / "
             f"{fmt(r['bulk_sigma_3d'][1], '{:.1f}')} | {fmt(cold, '{:.2f}')} / "
             f"{fmt(warm, '{:.2f}')} | {fmt(r['N_HI_halpha_5_50'], '{:.1e}')} | "
+            f"{fmt(r['f_H2'], '{:.2g}')} | "
             f"{fmt(r['drift_rel_max'], '{:.1e}')} | {SEED[name][0]} |")
     if missing:
         lines.append(f"\nNot run (no analysis.json): {', '.join(missing)}")
