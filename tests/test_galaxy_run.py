@@ -31,7 +31,14 @@ def test_dwarf_small_forms_stars_and_conserves():
     assert fb.injected > 0 and (p.fields["PPEntropy"] > 0).sum() > 0
     # measured 8.3e-5 of |E| (dominated by the halo's potential energy) after 10 Myr
     assert abs(e["total"] - e["injected"] - c0) < 2e-4 * abs(c0)
-    # the halo is an external field, so momentum is not conserved exactly; measured change
-    # 3e-4 of sum m |v|
+    # the halo is an external field, so momentum is not conserved: it pulls on a centre of
+    # mass that wanders by ~R_half/sqrt(N) from its centre with M Omega_h^2 d. Bound: twice
+    # that impulse over the run (5.0e-3 of sum m |v| here); measured 2.1e-3 with the DF disk
+    # (7.4e-4 with the moment disk: the wander is a random walk, not a systematic drift)
     P = np.linalg.norm(sim.momentum())
-    assert P < 1e-3 * (p.mass * np.linalg.norm(p.vel, axis=1)).sum()
+    halo = next(x for x in sim.effects if x.name == "halo")
+    R = np.sqrt((p.pos ** 2).sum(axis=1))
+    d = np.median(R) / np.sqrt(p.n)
+    om2 = np.linalg.norm(halo.potential.acceleration(np.array([[d, 0.0, 0.0]]))) / d
+    t = 10.0 * MYR / sim.units.time
+    assert P < 2 * p.mass.sum() * om2 * d * t
