@@ -46,6 +46,10 @@ SEED = {
     "h2-mu3.5-z1-small": ("f_H2 0.17; SFR ~0.003 [L2028, L2041]", None, None),
     "h2-mu17.5-z1-small": ("f_H2 0.4 [L2028]", None, None),
     "h2-cool-z1-small": ("f_H2 with H2 cooling: little change [L2070, L2074]", None, None),
+    "h2-fsf2.5-z1-small": ("small f_sf quenches H2 (Fig. 6.8) [L2064-L2067]", None, None),
+    "h2-fsf20-z1-small": ("f_sf dependence strong (Fig. 6.8) [L2064-L2067]", None, None),
+    "h2-mu3.5-z1-half": ("resolution: more H2 at higher resolution, 2-5x at low Z [L2078]",
+                         None, None),
 }
 PANELS = {"ch. 4 dwarf": ("dwarf",), "ch. 2 disk": ("disk",), "ch. 5 BCD grid": ("bcd",),
           "ch. 3.5 dIrr feedback and ch. 6 H2 dwarf": ("dirr", "h2")}

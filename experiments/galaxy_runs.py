@@ -44,6 +44,14 @@ JOBS = {
                            50),
     "h2-cool-z1-small": ("dwarf-h2", H2SMALL + H2SOLAR + ["effects.cooling.h2_cooling=true"],
                          "100 Myr", 50),
+    "h2-fsf2.5-z1-small": ("dwarf-h2", H2SMALL + H2SOLAR + ["effects.star_formation.f_sf=2.5"],
+                           "100 Myr", 50),
+    "h2-fsf20-z1-small": ("dwarf-h2", H2SMALL + H2SOLAR + ["effects.star_formation.f_sf=20"],
+                          "100 Myr", 50),
+    # the resolution trend: the mu 3.5, Zsun point at half the small grid's N (m_gas 1e4)
+    "h2-mu3.5-z1-half": ("dwarf-h2", ["ic.n=10000", "ic.n_star=5000",
+                                      "effects.star_formation.m_ref=5e5 Msun"] + H2SOLAR,
+                         "100 Myr", 50),
     # ch. 3.5: the feedback methods in the dIrr
     "dirr-kf": ("dirr-feedback", ["effects.feedback.method=kf"], "300 Myr", 100),
     "dirr-pp": ("dirr-feedback", ["effects.feedback.method=pp"], "300 Myr", 100),
