@@ -52,6 +52,11 @@ JOBS = {
     "h2-mu3.5-z1-half": ("dwarf-h2", ["ic.n=10000", "ic.n_star=5000",
                                       "effects.star_formation.m_ref=5e5 Msun"] + H2SOLAR,
                          "100 Myr", 50),
+    # ... at twice the small grid's N (m_gas 2500 Msun) and at the seed's (the scene as shipped)
+    "h2-mu3.5-z1-double": ("dwarf-h2", ["ic.n=40000", "ic.n_star=20000",
+                                        "effects.star_formation.m_ref=1.25e5 Msun"] + H2SOLAR,
+                           "100 Myr", 50),
+    "h2-mu3.5-z1-full": ("dwarf-h2", H2SOLAR, "100 Myr", 50),
     # ch. 3.5: the feedback methods in the dIrr
     "dirr-kf": ("dirr-feedback", ["effects.feedback.method=kf"], "300 Myr", 100),
     "dirr-pp": ("dirr-feedback", ["effects.feedback.method=pp"], "300 Myr", 100),
