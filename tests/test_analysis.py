@@ -10,6 +10,7 @@ import json
 import numpy as np
 import pytest
 
+from hydro.analysis import holes as HO
 from hydro.analysis import maps as M
 from hydro.analysis import phases as P
 from hydro.analysis import profiles as R
@@ -160,6 +161,33 @@ def test_epicyclic_frequency_and_toomre_q_of_a_known_disk():
     assert bulk["sigma_3d"] == pytest.approx(8.0 * np.sqrt(3.0), rel=tol)
 
 
+def test_holes_of_a_disk_with_punched_holes():
+    """Three holes of diameters 0.6, 0.4, 0.3 kpc at 5 % of the column in an exponential disk
+    to 4 kpc, one at the edge (open: not a hole) and one only halved (above contrast 0.3):
+    the finder gives the three, their sizes to the pixel (39 pc: D = 2 sqrt(A / pi) of a
+    digitised circle of r / pixel >= 3.8 is within 0.5 pixel) and their centres."""
+    g = M.MapGrid(5.0, 256)
+    x = g.centres
+    N = 1e21 * np.exp(-g.radius() / 1.5) * (g.radius() < 4.0)
+    made = [((1.0, 0.5), 0.3, 0.05), ((-2.0, -1.0), 0.2, 0.05), ((0.0, -1.5), 0.15, 0.05),
+            ((3.9, 0.0), 0.3, 0.05), ((-1.0, 1.5), 0.3, 0.5)]
+    for (cx, cy), r, depth in made:
+        N[np.hypot(x[:, None] - cx, x[None, :] - cy) < r] *= depth
+    h = HO.find_holes(N, g)
+    assert h["count"] == 3
+    assert np.abs(np.array(h["diameters_kpc"]) - [0.6, 0.4, 0.3]).max() < 0.5 * g.pixel
+    assert np.abs(h["centres_kpc"] - [[1.0, 0.5], [-2.0, -1.0], [0.0, -1.5]]).max() < 0.5 * g.pixel
+    assert h["disk_radius_kpc"] == pytest.approx(4.0, abs=2 * 4 * g.pixel)
+    assert h["area_fraction"] == pytest.approx((0.09 + 0.04 + 0.0225) / 16.0, rel=0.1)
+    # the holed labels are the holes, largest first
+    assert np.sum(h["labels"] == 1) * g.pixel ** 2 == pytest.approx(np.pi * 0.09, rel=0.05)
+    # a smooth disk has none; the halved patch is a hole at contrast 0.6
+    assert HO.find_holes(1e21 * np.exp(-g.radius() / 1.5) * (g.radius() < 4.0), g)["count"] == 0
+    assert HO.find_holes(N, g, contrast=0.6)["count"] == 4
+    with pytest.raises(ValueError, match="contrast"):
+        HO.find_holes(N, g, contrast=1.5)
+
+
 def test_phase_fractions_of_a_hand_made_set():
     T = np.array([10, 299.9, 300, 4999, 5000, 19999, 2e4, 1e6])
     m = np.arange(1.0, 9.0)
@@ -195,6 +223,7 @@ def test_analyse_cli_on_a_synthetic_run(tmp_path, capsys):
     snap = d["per_snapshot"]["snapshot_0001"]
     assert snap["phases"]["fractions"]["cold"] == 1.0                    # T = 100 K
     assert snap["HI"]["M_HI"] == pytest.approx(1e8 * 0.99 * load(run / "snapshot_0001.hdf5").X_H)
+    assert snap["HI"]["holes"]["min_diameter_kpc"] >= snap["HI"]["holes"]["median_h_HI_kpc"]
     b = d["budget"]
     v2 = 0.0
     gal = load(run / "snapshot_0000.hdf5")

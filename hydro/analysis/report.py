@@ -22,7 +22,8 @@ Of each selected snapshot NNNN (default: the last):
                           (Figs 2.12, 2.14)
     cuts_NNNN.png         mid-plane (face-on) and edge-on cuts of n_H and T (Figs 3.3, 3.4)
     hi_maps_NNNN.png      face-on HI column density and line-of-sight dispersion, moments
-                          of the HI data cube (Figs 3.5, 4.3)
+                          of the HI data cube (Figs 3.5, 4.3), with the HI holes
+                          (hydro.analysis.holes) outlined
     hi_profiles_NNNN.png  HI line profiles averaged over 200 pc squares (Fig. 3.6)
     hi_power_NNNN.png     HI power spectrum: central 6 x 6 kpc map of 1024^2 pixels, sum of
                           the rows' 1-D spectra, slope in 1-10 kpc^-1 (Fig. 3.7)
@@ -58,6 +59,7 @@ from ..stars.ssp import ssp
 from ..units import KM, KPC, MSUN
 from . import budget as B
 from . import h2 as H2
+from . import holes as HO
 from . import maps as M
 from . import phases as P
 from . import profiles as R
@@ -414,9 +416,23 @@ def hi_part(gal, grid, opts, tag, out, skipped):
         res["sigma_mean_HI_weighted"] = float((w * s).sum() / w.sum())
         res["sigma_percentiles_10_50_90"] = _finite(np.percentile(s, [10, 50, 90]))
         res["N_HI_max"] = float(N.max())
+    # holes (seed ch. 3.5): at least 2 pixels and the HI-weighted median smoothing length
+    h_HI = float(np.median(e["h"][c])) if c.any() else 0.0
+    holes = HO.find_holes(N, grid, min_diameter=max(2.0 * grid.pixel, h_HI))
+    D = holes["diameters_kpc"]
+    res["holes"] = {k: holes[k] for k in ("count", "area_fraction", "disk_radius_kpc",
+                                          "contrast", "N_min_cm2", "min_diameter_kpc")}
+    res["holes"].update(diameters_kpc=D[:50], median_h_HI_kpc=h_HI,
+                        diameter_percentiles_10_50_90=_finite(np.percentile(D, [10, 50, 90]))
+                        if D else None, below_1_kpc=int(np.sum(np.array(D) < 1.0)))
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
     _log_image(a1, N, grid, "log N_HI [cm^-2]", vmin=max(N.max() * 1e-4, 1e17))
-    a1.set_title(_title("face-on HI column density (cube moment 0)", gal), fontsize=9)
+    if holes["count"]:
+        x = grid.centres
+        a1.contour(x, x, (holes["labels"] > 0).T.astype(float), levels=[0.5], colors="w",
+                   linewidths=0.6)
+    a1.set_title(_title(f"face-on HI column density (cube moment 0); {holes['count']} "
+                        f"holes outlined", gal), fontsize=9)
     im = a2.imshow(sig.T, origin="lower", extent=grid.extent, cmap="magma",
                    vmin=0, vmax=np.nanpercentile(sig, 99) if has.any() else 1)
     plt.colorbar(im, ax=a2, label="sigma_los [km/s]", shrink=0.85)
