@@ -8,9 +8,9 @@ Standalone: knows nothing of the hydro core.
     >>> tess = dtfe.Tessellation(x, box=1.0)
     >>> img, extent = tess.slice(rho, axis=2, at=0.5, resolution=(200, 200))
 """
-from .backends import BACKENDS, cgal_available
+from .backends import BACKENDS, cgal_available, tetgen_available
 from .mesh import XdmfSeriesWriter, read_xdmf_series, to_meshio, write_vtu
 from .tessellation import Tessellation, density
 
-__all__ = ["Tessellation", "density", "BACKENDS", "cgal_available", "to_meshio", "write_vtu",
+__all__ = ["Tessellation", "density", "BACKENDS", "cgal_available", "tetgen_available", "to_meshio", "write_vtu",
            "XdmfSeriesWriter", "read_xdmf_series"]

@@ -1,8 +1,17 @@
-"""Delaunay tessellation backends: Qhull (scipy, the default and the reference) and CGAL.
+"""Delaunay tessellation backends: Qhull (scipy, the default and the reference), TetGen
+and CGAL.
 
 Every backend returns a :class:`Triangulation`: vertex positions, simplices (vertex indices),
 the neighbour table (``neighbors[s, k]`` is the simplex opposite vertex k of s, -1 on the hull),
 the convex-hull vertices and the duplicate points it found.
+
+TetGen (``pip install tetgenpy``, Hang Si's TetGen 1.6 behind the tetgenpy bindings; AGPL-3)
+tetrahedralises a 3D point set with exact predicates and returns tetrahedra and neighbours as
+arrays (switches "zQn": zero-based, quiet, neighbours): measured here at 1e5 points, 0.13 of
+Qhull's time on uniform and clustered sets with exactly Qhull's tetrahedra, and 0.22 on a
+20^3 lattice, where any Delaunay split of the cubes is valid (TetGen's has no flat simplices,
+Qhull's does; dtfe.topology merges cospherical cells, so the densities agree). It resolves
+points that Qhull drops (a pair 1e-14 of the extent apart). 2D input goes to Qhull.
 
 CGAL (``pip install cgal``, the cgal-swig-bindings) inserts points about 5-8x faster than
 Qhull, but its Python bindings expose the result only as Python iterators or as a text file
@@ -20,14 +29,14 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import Delaunay, cKDTree
+from scipy.spatial import ConvexHull, Delaunay, cKDTree
 
 try:
     from scipy.spatial import QhullError
 except ImportError:  # scipy < 1.11
     from scipy.spatial.qhull import QhullError
 
-BACKENDS = ("qhull", "cgal")
+BACKENDS = ("qhull", "tetgen", "cgal")
 
 
 @dataclass
@@ -48,6 +57,8 @@ def triangulate(points: np.ndarray, backend: str = "qhull") -> Triangulation:
     """
     if backend == "qhull":
         return _qhull(points)
+    if backend == "tetgen":
+        return _tetgen(points)
     if backend == "cgal":
         return _cgal(points)
     raise ValueError(f"unknown tessellation backend {backend!r}; valid names: {list(BACKENDS)}")
@@ -131,6 +142,53 @@ def raise_dropped(dropped: np.ndarray, points: np.ndarray, names=None) -> None:
                      f"{int(who[k, 1])},"
                      f" {r[k] / ext:.1e} of the set's extent); merge such close particles "
                      "(adding their masses) or move them apart")
+
+
+def tetgen_available() -> bool:
+    try:
+        import tetgenpy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _tetgen(points: np.ndarray) -> Triangulation:
+    """TetGen's Delaunay tetrahedralisation of the normalised points (3D; 2D goes to Qhull).
+
+    A point TetGen leaves out (it merges points it sees as coincident) is returned in
+    ``dropped`` with its nearest vertex, as Qhull's are."""
+    if points.shape[1] != 3:
+        return _qhull(points)
+    if not tetgen_available():
+        raise ValueError("backend='tetgen' needs the TetGen bindings: pip install tetgenpy "
+                         "(or use the default backend='qhull')")
+    import tetgenpy
+    io = tetgenpy.TetgenIO()
+    u = np.ascontiguousarray(normalise(points))
+    io.setup_points(u)
+    out = tetgenpy.tetrahedralize("zQn", io)
+    S = np.asarray(out.tetrahedra(), dtype=np.int64)
+    nbr = np.asarray(out.neighbors(), dtype=np.int64)
+    nbr[nbr < 0] = -1
+    used = np.zeros(len(points), bool)
+    used[S.ravel()] = True
+    dropped = np.empty((0, 2), dtype=np.int64)
+    if not used.all():
+        lost = np.flatnonzero(~used)
+        keep = np.flatnonzero(used)
+        _, j = cKDTree(points[keep]).query(points[lost])
+        dropped = np.column_stack([lost, keep[j]]).astype(np.int64)
+    s, k = np.nonzero(nbr < 0)                       # hull faces: opposite vertex k of s
+    face = np.ones((len(s), 4), bool)
+    face[np.arange(len(s)), k] = False
+    # Points within round-off of a flat hull face (a rotated lattice's sides) are inside the
+    # hull to TetGen's exact predicates, with a finite sliver cell; Qhull counts them as on
+    # the hull (NaN density, unbounded cell). Qhull's convex hull (0.7 % of a Delaunay call
+    # at 1e5 points) adds them, so both backends flag the same particles.
+    ch = ConvexHull(u, qhull_options="Qc")
+    hull = np.unique(np.concatenate([S[s][face], ch.vertices, ch.coplanar[:, 0]]))
+    return Triangulation(points=points, simplices=S, neighbors=nbr, hull_vertices=hull,
+                         dropped=dropped)
 
 
 def cgal_available() -> bool:

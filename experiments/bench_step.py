@@ -17,7 +17,8 @@ seed eq. 3.4, and the kicks. Reported per estimator and N:
                                            N positions in the same process (a load-independent
                                            ratio; DTFE cannot beat ~1.3 of it with Qhull).
 
-"dtfe-cgal" runs DTFE with the CGAL tessellation backend (pip install cgal; same simplices).
+"dtfe-cgal" runs DTFE with the CGAL tessellation backend (pip install cgal; same simplices),
+"dtfe-tetgen" with TetGen's (pip install tetgenpy; same simplices).
 
 Particles: N = 64000 is 2^3 copies of the cached 8000-particle SPH glass (seed 0), N = 262144
 (--big) 2^3 copies of the 32768-particle glass (seed 11), each scaled into the unit box: a
@@ -103,7 +104,8 @@ def time_steps(sim, steps):
 
 
 VARIANTS = {"sph": ("sph", None), "dtfe": ("dtfe", None),
-            "dtfe-cgal": ("dtfe", {"backend": "cgal"})}
+            "dtfe-cgal": ("dtfe", {"backend": "cgal"}),
+            "dtfe-tetgen": ("dtfe", {"backend": "tetgen"})}
 
 
 def qhull_baseline(x, repeats=2):
@@ -211,7 +213,7 @@ def main():
     ap.add_argument("--big", action="store_true", help="also N = 262144")
     ap.add_argument("--steps", type=int, default=3, help="timed steps per run")
     ap.add_argument("--estimators", nargs="+", choices=tuple(VARIANTS),
-                    default=["sph", "dtfe"], help="dtfe-cgal: DTFE with the CGAL backend")
+                    default=["sph", "dtfe"], help="dtfe-cgal, dtfe-tetgen: DTFE with the CGAL or TetGen backend")
     ap.add_argument("--pysph", action="store_true", help="also time PySPH's Sedov example")
     ap.add_argument("--pysph-steps", type=int, default=50)
     ap.add_argument("--pysph-install-timeout", type=float, default=0.0,

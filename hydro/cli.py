@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "snapshot's code units (see its /Units group).")
     pm.add_argument("snapshot", nargs="+", help="HDF5 snapshot(s) (GADGET/SWIFT layout)")
     pm.add_argument("out", help="output .vtu (one snapshot) or .xdmf (a series)")
-    pm.add_argument("--backend", default="qhull", choices=["qhull", "cgal"],
+    pm.add_argument("--backend", default="qhull", choices=["qhull", "tetgen", "cgal"],
                     help="tessellation backend (default qhull)")
     from .run import add_run_parsers
     add_run_parsers(sub)

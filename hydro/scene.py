@@ -57,7 +57,7 @@ SECTIONS = {
                                       "where masses differ region by region); 'mean' = the "
                                       "mean mass, the seed's eq. 2.6 (settles better in fine "
                                       "mixtures of masses); the same for equal masses"),
-              "backend": choice(("qhull", "cgal"), "qhull", "DTFE tessellation backend"),
+              "backend": choice(("qhull", "tetgen", "cgal"), "qhull", "DTFE tessellation backend"),
               "gamma": Key("float", 5.0 / 3.0, "adiabatic index", lo=1.0, lo_open=True),
               "alpha": non_negative("float", 0.5, "artificial viscosity alpha (eq. 3.4)"),
               "beta": non_negative("float", 1.0, "artificial viscosity beta (eq. 3.4)"),
