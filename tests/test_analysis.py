@@ -264,6 +264,16 @@ def test_h2_diagnostics_of_a_known_molecular_core(tmp_path):
     # all gas at 100 K: the cold band holds all the H2 at the global fraction
     assert h2["by_phase"]["cold"] == {"f_H2": pytest.approx(h2["f_H2"]), "share": 1.0}
     assert h2["by_phase"]["warm"] == {"f_H2": None, "share": 0.0}
+    # density bands against a direct sum over the particles
+    bd, n_H = h2["by_density"], gal.g("n_H")
+    m_H, m_H2 = gal.gas.mass * gal.X_H, gal.g("m_H2")
+    edges = [float(v) for v in bd["n_H_edges"]]
+    assert sum(bd["mass_share"]) == pytest.approx(1.0, rel=1e-12)
+    for i in range(len(edges) - 1):
+        s = (n_H >= edges[i]) & (n_H < edges[i + 1])
+        assert bd["mass_share"][i] == pytest.approx(m_H[s].sum() / m_H.sum(), rel=1e-12)
+        if s.any():
+            assert bd["f_H2"][i] == pytest.approx(m_H2[s].sum() / m_H[s].sum(), rel=1e-12)
     snap = d["per_snapshot"]["snapshot_0001"]["HI"]
     assert snap["M_HI"] == pytest.approx(1e8 * 0.99 * gal.X_H * (1 - 0.5 * inside), rel=1e-12)
 

@@ -708,7 +708,19 @@ def h2_figure(gal, grid, tag, out):
             "f_H2_N_median": _finite(med), "f_H2_N_p10": _finite(lo),
             "f_H2_N_p90": _finite(hi), "pixels": cnt.tolist(),
             "logN_threshold_1pc": thr,
-            "by_phase": H2.by_phase(e["T"], m_H, m_H2) if e["T"] is not None else None}
+            "by_phase": H2.by_phase(e["T"], m_H, m_H2) if e["T"] is not None else None,
+            "by_density": _by_density(e["n_H"], m_H, m_H2)}
+
+
+N_H_EDGES = (0.0, 0.1, 1.0, 10.0, 100.0, np.inf)   # cm^-3
+
+
+def _by_density(n_H, m_H, m_H2) -> dict:
+    """f_H2 and the hydrogen mass share in bands of the SPH density n_H [cm^-3]: where the
+    molecules are, and how much gas reaches the densities that form them."""
+    fn, Mn = H2.binned_fraction(n_H, m_H, m_H2, np.array(N_H_EDGES))
+    return {"n_H_edges": [float(v) for v in N_H_EDGES[:-1]] + ["inf"], "f_H2": _finite(fn),
+            "mass_share": _finite(Mn / max(float(np.sum(m_H)), 1e-300))}
 
 
 def analyse_snapshot(gal: Galaxy, opts: Options, out: Path, tag: str, skipped: dict,
