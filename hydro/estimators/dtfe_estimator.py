@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -63,43 +64,56 @@ def _count_sort(keys, nkeys):
 
 
 @njit(cache=True, parallel=True)
-def _rows(inc_ptr, inc_s, inc_w, S, origin, G, coef, fill, ptr_out, col_out, vec_out):
+def _rows(inc_ptr, inc_s, inc_w, S, origin, G, coef, fill, nchunk, ptr_out, col_out, vec_out):
     """Assemble each row j: d rho_j/dx_col = coef_j sum_{(T, w) in row j} w dV_T/dx_col.
 
-    With fill False only count the distinct columns per row (into ptr_out[j + 1]).
+    With fill False only count the distinct columns per row (into ptr_out[j + 1]). The rows
+    are split into ``nchunk`` blocks, each with its own column marks (the row that last saw
+    a column, and its slot there), so finding a column's slot is O(1).
     """
     n = inc_ptr.size - 1
     D1 = S.shape[1]
     D = G.shape[2]
-    for j in prange(n):
-        m = (inc_ptr[j + 1] - inc_ptr[j]) * D1
-        cols = np.empty(m, dtype=np.int64)
-        acc = np.zeros((m, D))
-        nc = 0
-        for q in range(inc_ptr[j], inc_ptr[j + 1]):
-            s = inc_s[q]
-            w = inc_w[q]
-            for a in range(D1):
-                c = origin[S[s, a]]
-                slot = -1
+    ncol = 0
+    for v in range(origin.size):
+        ncol = max(ncol, origin[v] + 1)
+    for c in prange(nchunk):
+        j0 = c * n // nchunk
+        j1 = (c + 1) * n // nchunk
+        mmax = 0
+        for j in range(j0, j1):
+            mmax = max(mmax, (inc_ptr[j + 1] - inc_ptr[j]) * D1)
+        seen = np.full(ncol, -1, dtype=np.int64)
+        slot_of = np.empty(ncol, dtype=np.int64)
+        cols = np.empty(mmax, dtype=np.int64)
+        acc = np.empty((mmax if fill else 0, D))
+        for j in range(j0, j1):
+            nc = 0
+            for q in range(inc_ptr[j], inc_ptr[j + 1]):
+                s = inc_s[q]
+                w = inc_w[q]
+                for a in range(D1):
+                    col = origin[S[s, a]]
+                    if seen[col] != j:
+                        seen[col] = j
+                        slot_of[col] = nc
+                        cols[nc] = col
+                        if fill:
+                            for d in range(D):
+                                acc[nc, d] = 0.0
+                        nc += 1
+                    if fill:
+                        t = slot_of[col]
+                        for d in range(D):
+                            acc[t, d] += w * G[s, a, d]
+            if not fill:
+                ptr_out[j + 1] = nc
+            else:
+                base = ptr_out[j]
                 for t in range(nc):
-                    if cols[t] == c:
-                        slot = t
-                        break
-                if slot < 0:
-                    slot = nc
-                    cols[nc] = c
-                    nc += 1
-                for d in range(D):
-                    acc[slot, d] += w * G[s, a, d]
-        if not fill:
-            ptr_out[j + 1] = nc
-        else:
-            base = ptr_out[j]
-            for t in range(nc):
-                col_out[base + t] = cols[t]
-                for d in range(D):
-                    vec_out[base + t, d] = coef[j] * acc[t, d]
+                    col_out[base + t] = cols[t]
+                    for d in range(D):
+                        vec_out[base + t, d] = coef[j] * acc[t, d]
 
 
 @njit(cache=True)
@@ -191,11 +205,12 @@ def dtfe_jacobian(tess, rho, mass) -> Jacobian:
     ptr = np.zeros(n + 1, dtype=np.int64)
     dummy_c = np.empty(0, dtype=np.int64)
     dummy_v = np.empty((0, D))
-    _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, False, ptr, dummy_c, dummy_v)
+    nchunk = max(1, min(n, 4 * numba.get_num_threads()))
+    _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, False, nchunk, ptr, dummy_c, dummy_v)
     ptr = np.cumsum(ptr)
     col = np.empty(ptr[-1], dtype=np.int64)
     vec = np.empty((ptr[-1], D))
-    _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, True, ptr, col, vec)
+    _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, True, nchunk, ptr, col, vec)
     return Jacobian(ptr, col, vec)
 
 
