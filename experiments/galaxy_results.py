@@ -50,6 +50,9 @@ SEED = {
     "h2-fsf20-z1-small": ("f_sf dependence strong (Fig. 6.8) [L2064-L2067]", None, None),
     "h2-mu3.5-z1-half": ("resolution: more H2 at higher resolution, 2-5x at low Z [L2078]",
                          None, None),
+    "h2-mu3.5-z1-double": ("resolution: more H2 at higher resolution, 2-5x at low Z [L2078]",
+                           None, None),
+    "h2-mu3.5-z1-full": ("f_H2 0.17; SFR ~0.003 [L2028, L2041]", None, None),
 }
 PANELS = {"ch. 4 dwarf": ("dwarf",), "ch. 2 disk": ("disk",), "ch. 5 BCD grid": ("bcd",),
           "ch. 3.5 dIrr feedback and ch. 6 H2 dwarf": ("dirr", "h2")}
@@ -83,6 +86,18 @@ def summarise(name: str, a: dict) -> dict:
                             rot.get("gas_bulk_dispersion_below_5000K", {}).get("sigma_3d"))
     h2 = a.get("h2_time")
     row["f_H2"] = h2["f_H2"][-1] if h2 else None
+    if h2:
+        t, f = np.array(h2["time"]), np.array(h2["f_H2"])
+        row["f_H2_time"] = {"time": t.tolist(), "f_H2": f.tolist()}
+        row["f_H2_50_100"] = [float(f[np.argmin(np.abs(t - T))]) for T in (50.0, 100.0)] \
+            if t.max() >= 100.0 else None
+        row["f_H2_max"] = (float(f.max()), float(t[np.argmax(f)]))
+        bd = last.get("H2", {}).get("by_density")
+        if bd:
+            row["h2_by_density"] = bd
+        row["n_H_99"] = last.get("phases", {}).get("n_H_99")
+        n = [int(v.split("=")[1]) for v in JOBS[name][1] if v.startswith("ic.n=")]
+        row["m_gas"] = 1e8 / (n[0] if n else 200000)      # dwarf-h2: 1e8 Msun of gas
     drift = a.get("budget", {}).get("drift_rel")
     row["drift_rel_max"] = float(np.nanmax(np.abs(drift))) if drift else None
     return row
@@ -126,6 +141,22 @@ def main(argv=None):
             f"{fmt(warm, '{:.2f}')} | {fmt(r['N_HI_halpha_5_50'], '{:.1e}')} | "
             f"{fmt(r['f_H2'], '{:.2g}')} | "
             f"{fmt(r['drift_rel_max'], '{:.1e}')} | {SEED[name][0]} |")
+    h2rows = [(n, r) for n, r in rows.items() if n.startswith("h2-")]
+    if h2rows:
+        lines += ["", "| H2 run | m_gas [Msun] | f_H2 at 50 / 100 Myr | max f_H2 (at Myr) | "
+                  "n_H 99 % [cm^-3] | H mass at n_H 1-10 / > 10 cm^-3 | f_H2 there | seed |",
+                  "|" + "---|" * 8]
+        for name, r in h2rows:
+            bd = r.get("h2_by_density")
+            share = f = None
+            if bd:
+                share = [bd["mass_share"][2], sum(v or 0.0 for v in bd["mass_share"][3:])]
+                f = bd["f_H2"][2:4]
+            fm = r.get("f_H2_max") or (None, None)
+            lines.append(f"| {name} | {fmt(r.get('m_gas'), '{:.0f}')} | "
+                         f"{fmt(r.get('f_H2_50_100'), '{:.2g}')} | {fmt(fm[0], '{:.2g}')} "
+                         f"({fmt(fm[1], '{:.0f}')}) | {fmt(r.get('n_H_99'), '{:.1f}')} | "
+                         f"{fmt(share, '{:.3f}')} | {fmt(f, '{:.2g}')} | {SEED[name][0]} |")
     if missing:
         lines.append(f"\nNot run (no analysis.json): {', '.join(missing)}")
     (OUT / "table.md").write_text("\n".join(lines) + "\n")

@@ -23,8 +23,7 @@ def test_sph_dispersion_is_the_direct_sum_of_eq_6_31():
     est = sph.estimate(x, m, n_neighbours=40, box=1.0, neighbours=True, pairs=True)
     pr = est.pairs
     act = np.arange(0, n, 7)
-    sig = sph_dispersion(n, act, pr.i, pr.j, pr.dx, est.h, m, est.rho, v,
-                         lambda r, h: W(r, h, 3))
+    sig = sph_dispersion(n, act, pr.i, pr.j, pr.dx, est.h, m, est.rho, v)
     for k, j in enumerate(act):
         d = x - x[j]
         d -= np.round(d)                                  # minimum image
@@ -34,8 +33,7 @@ def test_sph_dispersion_is_the_direct_sum_of_eq_6_31():
         assert sig[k] == pytest.approx(ref, rel=1e-11)
     # a uniform flow has none
     u = np.tile([3.0, -1.0, 2.0], (n, 1))
-    assert np.abs(sph_dispersion(n, act, pr.i, pr.j, pr.dx, est.h, m, est.rho, u,
-                                 lambda r, h: W(r, h, 3))).max() < 1e-12
+    assert np.abs(sph_dispersion(n, act, pr.i, pr.j, pr.dx, est.h, m, est.rho, u)).max() < 1e-12
 
 
 def test_the_effect_takes_the_librarys_step():

@@ -20,33 +20,83 @@ little influence" [L1959]) is not applied.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+from sph.kernel import kernel
 
 from ..schema import InputError, Key, choice, non_negative, positive, show
 from .base import Effect
 
 
-def sph_dispersion(n, act, pairs_i, pairs_j, dx, h, mass, rho, vel, W):
+def sph_dispersion(n, act, pairs_i, pairs_j, dx, h, mass, rho, vel):
     """sigma_j of eq. 6.31 [velocity units] for the particles ``act`` (indices into the n
     gas particles), from the unordered pairs (pairs_i, pairs_j, separations dx): every pair
-    within 2 h_j of an active j must be present (the SPH estimator's pairs are). W(r, h) is
-    the kernel; the self term W(0, h_j) is included."""
-    r = np.sqrt((dx * dx).sum(axis=1))
-    self_w = mass * W(np.zeros(n), h) / rho              # the self term of every particle
-    sides = []
-    for a, b in ((pairs_i, pairs_j), (pairs_j, pairs_i)):    # gather at a from b, W(r, h_a)
-        sides.append((a, b, mass[b] * W(r, h[a]) / rho[a]))
-    s0 = self_w.copy()
-    s1 = self_w[:, None] * vel
-    for a, b, w in sides:
-        s0 += np.bincount(a, w, n)
-        for c in range(vel.shape[1]):
-            s1[:, c] += np.bincount(a, w * vel[b, c], n)
-    mean = s1 / s0[:, None]
+    within 2 h_j of an active j must be present (the SPH estimator's pairs are). The kernel
+    is sph.kernel's M4 in ``dx.shape[1]`` dimensions; the self term W(0, h_j) is included.
+    Only the pairs with an active side contribute, so a substep with few active particles
+    costs one pass over the pair list, not a sum over all gas (measured in a dwarf-h2 run:
+    60 ms per substep before, 13 % of the run's wall time)."""
+    act = np.asarray(act, dtype=np.int64)
+    is_act = np.zeros(n, dtype=np.bool_)
+    is_act[act] = True
+    return _dispersion(act, is_act, np.asarray(pairs_i, np.int64), np.asarray(pairs_j, np.int64),
+                       np.ascontiguousarray(dx, dtype=np.float64), np.asarray(h, np.float64),
+                       np.asarray(mass, np.float64), np.asarray(rho, np.float64),
+                       np.ascontiguousarray(vel, dtype=np.float64))
+
+
+@njit(cache=True)
+def _dispersion(act, is_act, pi, pj, dx, h, mass, rho, vel):
+    n, D = vel.shape
+    s0 = np.zeros(n)
+    s1 = np.zeros((n, D))
+    s2 = np.zeros(n)
+    for j in act:                                     # the self term
+        w = mass[j] * kernel(0.0, h[j], D) / rho[j]
+        s0[j] += w
+        for c in range(D):
+            s1[j, c] += w * vel[j, c]
+    r = np.empty(pi.size)
+    for p in range(pi.size):
+        a, b = pi[p], pj[p]
+        if not (is_act[a] or is_act[b]):
+            continue
+        r2 = 0.0
+        for c in range(D):
+            r2 += dx[p, c] * dx[p, c]
+        r[p] = np.sqrt(r2)
+        if is_act[a]:
+            w = mass[b] * kernel(r[p], h[a], D) / rho[a]
+            s0[a] += w
+            for c in range(D):
+                s1[a, c] += w * vel[b, c]
+        if is_act[b]:
+            w = mass[a] * kernel(r[p], h[b], D) / rho[b]
+            s0[b] += w
+            for c in range(D):
+                s1[b, c] += w * vel[a, c]
+    for j in act:
+        for c in range(D):
+            s1[j, c] /= s0[j]                          # the mean <v>_j
     # second pass about the mean (no cancellation for a nearly uniform flow)
-    s2 = self_w * ((vel - mean) ** 2).sum(axis=1)
-    for a, b, w in sides:
-        s2 += np.bincount(a, w * ((vel[b] - mean[a]) ** 2).sum(axis=1), n)
-    return np.sqrt(s2[act] / s0[act])
+    for j in act:
+        w = mass[j] * kernel(0.0, h[j], D) / rho[j]
+        for c in range(D):
+            s2[j] += w * (vel[j, c] - s1[j, c]) ** 2
+    for p in range(pi.size):
+        a, b = pi[p], pj[p]
+        if is_act[a]:
+            w = mass[b] * kernel(r[p], h[a], D) / rho[a]
+            for c in range(D):
+                s2[a] += w * (vel[b, c] - s1[a, c]) ** 2
+        if is_act[b]:
+            w = mass[a] * kernel(r[p], h[b], D) / rho[b]
+            for c in range(D):
+                s2[b] += w * (vel[a, c] - s1[b, c]) ** 2
+    out = np.empty(act.size)
+    for k in range(act.size):
+        out[k] = np.sqrt(s2[act[k]] / s0[act[k]])
+    return out
 
 
 class H2(Effect):
@@ -105,13 +155,11 @@ class H2(Effect):
         if self.params["dispersion"] == "fixed":
             sig = np.full(n_H.shape, self.params["sigma_fixed"])
         else:
-            from sph.kernel import W
             ng = sim.n_gas
             pr = sim.dens.pairs
             p = sim.particles
             v = sim.velocities_now()[:ng]
-            sig = sph_dispersion(ng, g, pr.i, pr.j, pr.dx, sim.dens.h, p.mass[:ng], rho, v,
-                                 lambda r, h: W(r, h, p.pos.shape[1]))
+            sig = sph_dispersion(ng, g, pr.i, pr.j, pr.dx, sim.dens.h, p.mass[:ng], rho, v)
             sig = sig * u.velocity / 1e5                  # code velocity -> km/s
         return n_H, f["Temperature"][g], G0, sig, f["ElectronFraction"][g]
 
