@@ -382,6 +382,14 @@ def _check_together(r: dict, source, overridden) -> None:
     elif hyd["estimator"] == "sph" and hyd["n_neighbours"] >= ic["n"]:
         raise InputError(f"{w('hydro', 'n_neighbours')} = {show(r['hydro']['n_neighbours'])}: "
                          f"not fewer than the {ic['n']} particles; lower it or raise ic.n")
+    if hyd["estimator"] == "dtfe" and hyd["backend"] != "qhull":
+        import dtfe
+        have = dtfe.tetgen_available() if hyd["backend"] == "tetgen" else dtfe.cgal_available()
+        if not have:
+            pkg = "tetgenpy" if hyd["backend"] == "tetgen" else "cgal"
+            raise InputError(f"{w('hydro', 'backend')} = {show(r['hydro']['backend'])}: the "
+                             f"package {pkg} is not installed; pip install -e '.[{hyd['backend']}]'"
+                             " or use backend = 'qhull'")
     if hyd["dt_min"] >= q["run"]["t_end"]:
         raise InputError(f"{w('hydro', 'dt_min')} = {show(r['hydro']['dt_min'])}: not below "
                          f"run.t_end = {show(r['run']['t_end'])}; lower dt_min")

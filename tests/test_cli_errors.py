@@ -131,6 +131,16 @@ def test_keys_checked_together(tmp_path, capsys, overrides, needle):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("backend, pkg", [("tetgen", "tetgenpy"), ("cgal", "cgal")])
+def test_missing_tessellation_backend_is_named(tmp_path, capsys, monkeypatch, backend, pkg):
+    import dtfe
+    monkeypatch.setattr(dtfe, f"{backend}_available", lambda: False)
+    argv = ["run", "two-phase-box-small", "--out", str(tmp_path / "o"), "--set",
+            "hydro.estimator='dtfe'", "--set", f"hydro.backend='{backend}'"]
+    assert_one_line(*run_cli(capsys, *argv), f"the package {pkg} is not installed")
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("scene, overrides, needle", [
     ("sod", ["ic.width=0.3"], "even multiple of the width"),
     ("sedov", ["ic.n_inject=40000"], "more than the 32768 particles"),
