@@ -164,18 +164,26 @@ def test_epicyclic_frequency_and_toomre_q_of_a_known_disk():
 def test_holes_of_a_disk_with_punched_holes():
     """Three holes of diameters 0.6, 0.4, 0.3 kpc at 5 % of the column in an exponential disk
     to 4 kpc, one at the edge (open: not a hole) and one only halved (above contrast 0.3):
-    the finder gives the three, their sizes to the pixel (39 pc: D = 2 sqrt(A / pi) of a
-    digitised circle of r / pixel >= 3.8 is within 0.5 pixel) and their centres."""
+    the finder gives the three (each exactly its punched pixels, so D = 2 sqrt(A / pi) of
+    their area to round-off), their sizes within half a pixel of the drawn circles (39 pc;
+    measured within 0.03 pixel) and their centres."""
     g = M.MapGrid(5.0, 256)
     x = g.centres
     N = 1e21 * np.exp(-g.radius() / 1.5) * (g.radius() < 4.0)
     made = [((1.0, 0.5), 0.3, 0.05), ((-2.0, -1.0), 0.2, 0.05), ((0.0, -1.5), 0.15, 0.05),
             ((3.9, 0.0), 0.3, 0.05), ((-1.0, 1.5), 0.3, 0.5)]
+    punched = []
     for (cx, cy), r, depth in made:
-        N[np.hypot(x[:, None] - cx, x[None, :] - cy) < r] *= depth
+        inside = np.hypot(x[:, None] - cx, x[None, :] - cy) < r
+        N[inside] *= depth
+        punched.append(inside.sum())
     h = HO.find_holes(N, g)
     assert h["count"] == 3
-    assert np.abs(np.array(h["diameters_kpc"]) - [0.6, 0.4, 0.3]).max() < 0.5 * g.pixel
+    D = np.array(h["diameters_kpc"])
+    assert np.abs(D - [0.6, 0.4, 0.3]).max() < 0.5 * g.pixel
+    # exactly the punched pixels: D = 2 sqrt(A / pi) of their area
+    A = np.array(punched[:3]) * g.pixel ** 2
+    assert np.allclose(D, 2.0 * np.sqrt(A / np.pi), rtol=1e-12)
     assert np.abs(h["centres_kpc"] - [[1.0, 0.5], [-2.0, -1.0], [0.0, -1.5]]).max() < 0.5 * g.pixel
     assert h["disk_radius_kpc"] == pytest.approx(4.0, abs=2 * 4 * g.pixel)
     assert h["area_fraction"] == pytest.approx((0.09 + 0.04 + 0.0225) / 16.0, rel=0.1)
