@@ -144,12 +144,13 @@ def raise_dropped(dropped: np.ndarray, points: np.ndarray, names=None) -> None:
                      "(adding their masses) or move them apart")
 
 
+def _importable(module: str) -> bool:
+    import importlib.util
+    return importlib.util.find_spec(module) is not None
+
+
 def tetgen_available() -> bool:
-    try:
-        import tetgenpy  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    return _importable("tetgenpy")
 
 
 def _tetgen(points: np.ndarray) -> Triangulation:
@@ -192,11 +193,7 @@ def _tetgen(points: np.ndarray) -> Triangulation:
 
 
 def cgal_available() -> bool:
-    try:
-        import CGAL  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    return _importable("CGAL")
 
 
 def _cgal(points: np.ndarray) -> Triangulation:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +21,7 @@ from scipy.spatial import Delaunay
 import dtfe
 from dtfe.backends import triangulate
 from dtfe.periodic import periodic_tessellation
+from timing import best_of
 
 BOX = np.ones(3)
 
@@ -37,15 +37,6 @@ def make(kind, n, rng):
         c = rng.random((32, 3))
         x[:k] = np.mod(c[rng.integers(0, 32, k)] + 0.01 * rng.standard_normal((k, 3)), 1.0)
     return x
-
-
-def best(fn, repeat):
-    ts, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return min(ts), out
 
 
 def main(argv=None) -> int:
@@ -76,7 +67,7 @@ def main(argv=None) -> int:
                         ("open_tetgen", lambda: dtfe.density(x, m, backend="tetgen")),
                         ("periodic_qhull", lambda: periodic_tessellation(x, BOX, "qhull")),
                         ("periodic_tetgen", lambda: periodic_tessellation(x, BOX, "tetgen"))):
-                    dt, out = best(fn, 1)
+                    dt, out = best_of(fn, 1)
                     if name not in t or dt < t[name][0]:
                         t[name] = (dt, out)
             ro, rt = t["open_qhull"][1], t["open_tetgen"][1]
