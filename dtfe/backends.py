@@ -27,6 +27,8 @@ import os
 import tempfile
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
+from typing import Callable
 
 import numpy as np
 from scipy.spatial import ConvexHull, Delaunay, cKDTree
@@ -44,8 +46,14 @@ class Triangulation:
     points: np.ndarray          # (n, D) float64 vertex positions
     simplices: np.ndarray       # (M, D+1) int64
     neighbors: np.ndarray       # (M, D+1) int64, -1 across the convex hull
-    hull_vertices: np.ndarray   # indices of points on the convex hull
     dropped: np.ndarray         # (K, 2) pairs (i, j): point i left out, j its nearest vertex
+    hull: Callable[[], np.ndarray]   # computes the hull vertices (see hull_vertices)
+
+    @cached_property
+    def hull_vertices(self) -> np.ndarray:
+        """Indices of the points on the convex hull, computed on first use: only open sets
+        need them, and the periodic ghost layer calls the backend on every step."""
+        return self.hull()
 
 
 def triangulate(points: np.ndarray, backend: str = "qhull") -> Triangulation:
@@ -107,8 +115,8 @@ def _qhull(points: np.ndarray) -> Triangulation:
         points=points,
         simplices=tri.simplices.astype(np.int64),
         neighbors=tri.neighbors.astype(np.int64),
-        hull_vertices=np.unique(tri.convex_hull),
         dropped=dropped,
+        hull=lambda: np.unique(tri.convex_hull),
     )
 
 
@@ -153,6 +161,14 @@ def tetgen_available() -> bool:
     return _importable("tetgenpy")
 
 
+def missing_package(backend: str) -> str | None:
+    """The pip package a backend needs that is not installed (None if it can run)."""
+    need = {"tetgen": ("tetgenpy", tetgen_available), "cgal": ("cgal", cgal_available)}
+    if backend in need and not need[backend][1]():
+        return need[backend][0]
+    return None
+
+
 def _tetgen(points: np.ndarray) -> Triangulation:
     """TetGen's Delaunay tetrahedralisation of the normalised points (3D; 2D goes to Qhull).
 
@@ -179,17 +195,18 @@ def _tetgen(points: np.ndarray) -> Triangulation:
         keep = np.flatnonzero(used)
         _, j = cKDTree(points[keep]).query(points[lost])
         dropped = np.column_stack([lost, keep[j]]).astype(np.int64)
-    s, k = np.nonzero(nbr < 0)                       # hull faces: opposite vertex k of s
-    face = np.ones((len(s), 4), bool)
-    face[np.arange(len(s)), k] = False
-    # Points within round-off of a flat hull face (a rotated lattice's sides) are inside the
-    # hull to TetGen's exact predicates, with a finite sliver cell; Qhull counts them as on
-    # the hull (NaN density, unbounded cell). Qhull's convex hull (0.7 % of a Delaunay call
-    # at 1e5 points) adds them, so both backends flag the same particles.
-    ch = ConvexHull(u, qhull_options="Qc")
-    hull = np.unique(np.concatenate([S[s][face], ch.vertices, ch.coplanar[:, 0]]))
-    return Triangulation(points=points, simplices=S, neighbors=nbr, hull_vertices=hull,
-                         dropped=dropped)
+    def hull():
+        s, k = np.nonzero(nbr < 0)                   # hull faces: opposite vertex k of s
+        face = np.ones((len(s), 4), bool)
+        face[np.arange(len(s)), k] = False
+        # Points within round-off of a flat hull face (a rotated lattice's sides) are inside
+        # the hull to TetGen's exact predicates, with a finite sliver cell; Qhull counts them
+        # as on the hull (NaN density, unbounded cell). Qhull's convex hull (0.7 % of a
+        # Delaunay call at 1e5 points) adds them, so both backends flag the same particles.
+        ch = ConvexHull(u, qhull_options="Qc")
+        return np.unique(np.concatenate([S[s][face], ch.vertices, ch.coplanar[:, 0]]))
+
+    return Triangulation(points=points, simplices=S, neighbors=nbr, dropped=dropped, hull=hull)
 
 
 def cgal_available() -> bool:
@@ -264,4 +281,4 @@ def _cgal(points: np.ndarray) -> Triangulation:
     hull = np.unique(vmap[cells[~finite]])
     hull = hull[hull >= 0]
     return Triangulation(points=points, simplices=simplices, neighbors=neighbors,
-                         hull_vertices=hull, dropped=np.empty((0, 2), dtype=np.int64))
+                         dropped=np.empty((0, 2), dtype=np.int64), hull=lambda: hull)

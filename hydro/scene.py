@@ -382,11 +382,10 @@ def _check_together(r: dict, source, overridden) -> None:
     elif hyd["estimator"] == "sph" and hyd["n_neighbours"] >= ic["n"]:
         raise InputError(f"{w('hydro', 'n_neighbours')} = {show(r['hydro']['n_neighbours'])}: "
                          f"not fewer than the {ic['n']} particles; lower it or raise ic.n")
-    if hyd["estimator"] == "dtfe" and hyd["backend"] != "qhull":
-        import dtfe
-        have = dtfe.tetgen_available() if hyd["backend"] == "tetgen" else dtfe.cgal_available()
-        if not have:
-            pkg = "tetgenpy" if hyd["backend"] == "tetgen" else "cgal"
+    if hyd["estimator"] == "dtfe":
+        from dtfe.backends import missing_package
+        pkg = missing_package(hyd["backend"])
+        if pkg is not None:
             raise InputError(f"{w('hydro', 'backend')} = {show(r['hydro']['backend'])}: the "
                              f"package {pkg} is not installed; pip install -e '.[{hyd['backend']}]'"
                              " or use backend = 'qhull'")

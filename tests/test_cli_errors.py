@@ -133,8 +133,8 @@ def test_keys_checked_together(tmp_path, capsys, overrides, needle):
 
 @pytest.mark.parametrize("backend, pkg", [("tetgen", "tetgenpy"), ("cgal", "cgal")])
 def test_missing_tessellation_backend_is_named(tmp_path, capsys, monkeypatch, backend, pkg):
-    import dtfe
-    monkeypatch.setattr(dtfe, f"{backend}_available", lambda: False)
+    import dtfe.backends
+    monkeypatch.setattr(dtfe.backends, f"{backend}_available", lambda: False)
     argv = ["run", "two-phase-box-small", "--out", str(tmp_path / "o"), "--set",
             "hydro.estimator='dtfe'", "--set", f"hydro.backend='{backend}'"]
     assert_one_line(*run_cli(capsys, *argv), f"the package {pkg} is not installed")
