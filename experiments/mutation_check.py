@@ -290,15 +290,15 @@ MUTATIONS = [
       "factor 0.98"),
     # --- this stop: eq. 6.31's dispersion, HI holes, the TetGen hull ------------------------
     M("h2-dispersion-self", "hydro/effects/h2.py", "eq. 6.31 includes the self term i = j",
-      "        s0[j] += w\n", "        s0[j] += 0.0 * w\n",
+      "        s0[j] += w_self[k]\n", "        s0[j] += 0.0 * w_self[k]\n",
       ("tests/test_h2_effect.py::test_sph_dispersion_is_the_direct_sum_of_eq_6_31",),
       "self term dropped from the weights"),
     M("holes-diameter", "hydro/analysis/holes.py", "hole size D = 2 sqrt(A / pi)",
       "    D = 2.0 * np.sqrt(area / np.pi)", "    D = 2.0 * np.sqrt(area / 3.0)",
       ("tests/test_analysis.py::test_holes_of_a_disk_with_punched_holes",), "pi as 3"),
     M("tetgen-hull", "dtfe/backends.py", "TetGen hull flags: Qhull's coplanar points added",
-      "    hull = np.unique(np.concatenate([S[s][face], ch.vertices, ch.coplanar[:, 0]]))",
-      "    hull = np.unique(np.concatenate([S[s][face], ch.vertices]))",
+      "        return np.unique(np.concatenate([S[s][face], ch.vertices, ch.coplanar[:, 0]]))",
+      "        return np.unique(np.concatenate([S[s][face], ch.vertices]))",
       ("tests/test_dtfe_tetgen.py::test_tetgen_open_and_rotated_lattices_are_exact",),
       "points on flat hull faces read as interior"),
     # --- units (hydro/units.py) -------------------------------------------------------------

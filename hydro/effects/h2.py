@@ -51,12 +51,16 @@ def _dispersion(act, is_act, pi, pj, dx, h, mass, rho, vel):
     s0 = np.zeros(n)
     s1 = np.zeros((n, D))
     s2 = np.zeros(n)
-    for j in act:                                     # the self term
-        w = mass[j] * kernel(0.0, h[j], D) / rho[j]
-        s0[j] += w
+    w_self = np.empty(act.size)
+    for k in range(act.size):                         # the self term
+        j = act[k]
+        w_self[k] = mass[j] * kernel(0.0, h[j], D) / rho[j]
+        s0[j] += w_self[k]
         for c in range(D):
-            s1[j, c] += w * vel[j, c]
-    r = np.empty(pi.size)
+            s1[j, c] += w_self[k] * vel[j, c]
+    # each pair's weights at its two ends, W(r, h_a) and W(r, h_b); 0 at an inactive end
+    wa = np.zeros(pi.size)
+    wb = np.zeros(pi.size)
     for p in range(pi.size):
         a, b = pi[p], pj[p]
         if not (is_act[a] or is_act[b]):
@@ -64,35 +68,33 @@ def _dispersion(act, is_act, pi, pj, dx, h, mass, rho, vel):
         r2 = 0.0
         for c in range(D):
             r2 += dx[p, c] * dx[p, c]
-        r[p] = np.sqrt(r2)
+        r = np.sqrt(r2)
         if is_act[a]:
-            w = mass[b] * kernel(r[p], h[a], D) / rho[a]
-            s0[a] += w
+            wa[p] = mass[b] * kernel(r, h[a], D) / rho[a]
+            s0[a] += wa[p]
             for c in range(D):
-                s1[a, c] += w * vel[b, c]
+                s1[a, c] += wa[p] * vel[b, c]
         if is_act[b]:
-            w = mass[a] * kernel(r[p], h[b], D) / rho[b]
-            s0[b] += w
+            wb[p] = mass[a] * kernel(r, h[b], D) / rho[b]
+            s0[b] += wb[p]
             for c in range(D):
-                s1[b, c] += w * vel[a, c]
+                s1[b, c] += wb[p] * vel[a, c]
     for j in act:
         for c in range(D):
             s1[j, c] /= s0[j]                          # the mean <v>_j
     # second pass about the mean (no cancellation for a nearly uniform flow)
-    for j in act:
-        w = mass[j] * kernel(0.0, h[j], D) / rho[j]
+    for k in range(act.size):
+        j = act[k]
         for c in range(D):
-            s2[j] += w * (vel[j, c] - s1[j, c]) ** 2
+            s2[j] += w_self[k] * (vel[j, c] - s1[j, c]) ** 2
     for p in range(pi.size):
         a, b = pi[p], pj[p]
-        if is_act[a]:
-            w = mass[b] * kernel(r[p], h[a], D) / rho[a]
+        if wa[p] != 0.0:
             for c in range(D):
-                s2[a] += w * (vel[b, c] - s1[a, c]) ** 2
-        if is_act[b]:
-            w = mass[a] * kernel(r[p], h[b], D) / rho[b]
+                s2[a] += wa[p] * (vel[b, c] - s1[a, c]) ** 2
+        if wb[p] != 0.0:
             for c in range(D):
-                s2[b] += w * (vel[a, c] - s1[b, c]) ** 2
+                s2[b] += wb[p] * (vel[a, c] - s1[b, c]) ** 2
     out = np.empty(act.size)
     for k in range(act.size):
         out[k] = np.sqrt(s2[act[k]] / s0[act[k]])
