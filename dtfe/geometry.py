@@ -380,6 +380,16 @@ def _same_sphere(P, S, cen, r2, s, t, rtol, atol):
     """
     D1 = S.shape[1]
     D = D1 - 1
+    dc = 0.0
+    for j in range(D):
+        dc += (cen[s, j] - cen[t, j]) ** 2
+    dc = np.sqrt(dc)
+    dr = abs(np.sqrt(r2[s]) - np.sqrt(r2[t]))
+    # every edge is a chord of s's sphere, so the tolerance is at most rtol 2 R + atol:
+    # reject on that first (almost every pair), without the edges
+    loose = rtol * 2.000001 * np.sqrt(r2[s]) + atol
+    if dc > loose or dr > loose:
+        return False
     l2 = 0.0
     for a in range(D1):
         for b in range(a + 1, D1):
@@ -388,10 +398,7 @@ def _same_sphere(P, S, cen, r2, s, t, rtol, atol):
                 e += (P[S[s, a], j] - P[S[s, b], j]) ** 2
             l2 = max(l2, e)
     tol = rtol * np.sqrt(l2) + atol
-    dc = 0.0
-    for j in range(D):
-        dc += (cen[s, j] - cen[t, j]) ** 2
-    return np.sqrt(dc) <= tol and abs(np.sqrt(r2[s]) - np.sqrt(r2[t])) <= tol
+    return dc <= tol and dr <= tol
 
 
 @njit(cache=True)

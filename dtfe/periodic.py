@@ -129,7 +129,12 @@ def _initial_images(x, box, fields, nprobe):
 
 
 class _ImageSet:
-    """The growing set of vertices: originals then ghost images, keyed by (original, shift)."""
+    """The growing set of vertices: originals then ghost images, keyed by (original, shift).
+
+    ``slot[orig * ncode + code]`` is the vertex index of a present image (-1: absent), so
+    membership and look-up are O(1); the exact and the jittered positions are kept and
+    extended as images are added (vertices are only ever appended).
+    """
 
     def __init__(self, x, box, shifts):
         self.x, self.box, self.shifts = x, box, shifts
@@ -138,27 +143,33 @@ class _ImageSet:
         self.zero = self.ncode // 2
         self.orig = np.arange(self.n)
         self.code = np.full(self.n, self.zero)
+        self.slot = np.full(self.n * self.ncode, -1, dtype=np.int64)
+        self.slot[self.orig * self.ncode + self.code] = self.orig
+        self._exact = self._place(self.orig, self.code, False)
+        self._jitter = self._place(self.orig, self.code, True)
 
     def add(self, orig, code):
         """Add images (original, shift code) not yet present; returns how many were new."""
-        key = orig * self.ncode + code
-        have = self.orig * self.ncode + self.code
-        new = np.unique(key[~np.isin(key, have)])
-        self.orig = np.concatenate([self.orig, new // self.ncode])
-        self.code = np.concatenate([self.code, new % self.ncode])
+        key = np.asarray(orig, dtype=np.int64) * self.ncode + code
+        new = np.unique(key[self.slot[key] < 0])
+        if new.size:
+            o, c = new // self.ncode, new % self.ncode
+            self.slot[new] = self.orig.size + np.arange(new.size)
+            self.orig = np.concatenate([self.orig, o])
+            self.code = np.concatenate([self.code, c])
+            self._exact = np.concatenate([self._exact, self._place(o, c, False)])
+            self._jitter = np.concatenate([self._jitter, self._place(o, c, True)])
         return new.size
 
     def codes_of(self, k):
         return ((k + 1) * 3 ** np.arange(self.D)).sum(axis=1)
 
     def present(self, orig, code):
-        return np.isin(orig * self.ncode + code, self.orig * self.ncode + self.code)
+        return self.slot[orig * self.ncode + code] >= 0
 
     def index_of(self, orig, code):
         """Vertex indices of present images."""
-        have = self.orig * self.ncode + self.code
-        order = np.argsort(have)
-        return order[np.searchsorted(have[order], orig * self.ncode + code)]
+        return self.slot[orig * self.ncode + code]
 
     def positions(self, jitter=False):
         """Vertex positions: exact images, or (``jitter``) the offset positions given to Qhull.
@@ -172,17 +183,19 @@ class _ImageSet:
         the exact images; the connectivity is that of the exact set unless five points are
         cospherical to ~1e-9 L, when both choices are Delaunay to that precision.
         """
-        p = self.x[self.orig] + self.shifts[self.code] * self.box
+        return self._jitter if jitter else self._exact
+
+    def _place(self, orig, code, jitter):
+        p = self.x[orig] + self.shifts[code] * self.box
         if not jitter:
             return p
-        q = p.copy()
-        own = self.orig.astype(np.uint64)
-        g = self.code != self.zero
-        key = (self.orig[g] * self.ncode + self.code[g]).astype(np.uint64)
+        own = orig.astype(np.uint64)
+        g = code != self.zero
+        key = (orig[g] * self.ncode + code[g]).astype(np.uint64)
         for d in range(self.D):
-            q[:, d] += PERTURB * self.box[d] * _hash_unit(own * np.uint64(2 * self.D) + np.uint64(d))
-            q[g, d] += JITTER * self.box[d] * _hash_unit(key * np.uint64(self.D) + np.uint64(d))
-        return q
+            p[:, d] += PERTURB * self.box[d] * _hash_unit(own * np.uint64(2 * self.D) + np.uint64(d))
+            p[g, d] += JITTER * self.box[d] * _hash_unit(key * np.uint64(self.D) + np.uint64(d))
+        return p
 
 
 def _closure_error(vol, simplices, n, box, labels=None):
@@ -259,7 +272,7 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -
         stats["dirty"] = stats.get("dirty", 0) + int(dirty.size)
         t0 = time.perf_counter()
         try:
-            repaired = _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty,
+            repaired = _repair(x, box, tree, imgs, pts, S, nbr, (vol, cen, r2, flat), touches, dirty,
                                j1[asks], code[asks], backend, max_rounds, stats)
         except _NotClosed:
             repaired = None
@@ -328,7 +341,7 @@ def _result(pts, imgs, S, nbr, vol, labels, n, box, stats):
                           volumes=vol, labels=labels, stats=stats)
 
 
-def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c,
+def _repair(x, box, tree, imgs, pts, S, nbr, geom, touches, dirty, seed_o, seed_c,
             backend, max_rounds, stats):
     """Re-tessellate only the region of the offending simplices; None if it does not close.
 
@@ -340,6 +353,7 @@ def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c
     """
     from .locate import OUTSIDE, UNKNOWN, locate
     n, D = x.shape
+    vol, cen, r2, flat = geom
     nbefore = imgs.orig.size
     imgs.add(seed_o, seed_c)
     clean = touches.copy()
@@ -350,7 +364,6 @@ def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c
     have_keys = _simplex_keys(np.empty((0, D + 1), dtype=np.int64))
     total = (vol[clean_idx] * (S[clean_idx] < n).sum(axis=1)).sum()
     target = (D + 1) * np.prod(box)
-    d0_tree = cKDTree(pts)
     v2s = np.zeros(len(pts), dtype=np.int64)
     v2s[S.ravel()] = np.repeat(np.arange(len(S)), D + 1)
     max_steps = 1024
@@ -358,7 +371,7 @@ def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c
     ring = nbr[dirty].ravel() if USE_RING else np.empty(0, dtype=np.int64)
     region = np.unique(np.concatenate([S[dirty].ravel(), S[ring[ring >= 0]].ravel(),
                                        np.arange(nbefore, imgs.orig.size)]))
-    accepted, acc_vol = [], []
+    accepted, acc_vol, acc_cen, acc_r2 = [], [], [], []
     closed = False
     for _ in range(max_rounds):
         stats["repair_rounds"] += 1
@@ -371,8 +384,9 @@ def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c
         cand = np.flatnonzero((LS < n).any(axis=1))
         # only candidates in the offending region: centroid not inside a clean simplex
         cg = allpts[LS[cand]].mean(axis=1)
-        _, near = d0_tree.query(cg)
-        where, _ = locate(pts, S, nbr, cg, v2s[near], max_steps)
+        # walk from a simplex at one of the candidate's originals (every candidate has one)
+        first = LS[cand][np.arange(cand.size), np.argmax(LS[cand] < n, axis=1)]
+        where, _ = locate(pts, S, nbr, cg, v2s[first], max_steps)
         undecided = where == UNKNOWN
         if undecided.any():
             # the walk could not decide (round-off in thin void simplices): keep those
@@ -389,11 +403,14 @@ def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c
         if len(have_keys):
             cand = cand[~np.isin(_simplex_keys(LS[cand]), have_keys)]
         cv, cc, cr2, cflat = simplex_geometry(allpts, LS[cand])
-        cand, cv, cc, cR = cand[~cflat], cv[~cflat], cc[~cflat], np.sqrt(cr2[~cflat])
+        cand, cv, cc, cr2 = cand[~cflat], cv[~cflat], cc[~cflat], cr2[~cflat]
+        cR = np.sqrt(cr2)
         inside, j1, k1, far = _nearest_inside(tree, x, box, cc, cR, strict=False)
         ok = ~inside
         accepted.append(LS[cand[ok]])
         acc_vol.append(cv[ok])
+        acc_cen.append(cc[ok])
+        acc_r2.append(cr2[ok])
         have_keys = np.concatenate([have_keys, _simplex_keys(LS[cand[ok]])])
         total += (cv[ok] * (LS[cand[ok]] < n).sum(axis=1)).sum()
         if abs(total - target) <= 1e-9 * target:
@@ -428,7 +445,11 @@ def _repair(x, box, tree, imgs, pts, S, nbr, vol, touches, dirty, seed_o, seed_c
     nb_final = np.concatenate([nb, np.full(acc.shape, -1, dtype=np.int64)])
     open_rows, open_k = np.nonzero(nb_final < 0)
     nb_final[open_rows, open_k] = match_faces(S_final, open_rows, open_k)
-    labels, _ = polytope_labels(final_pts, S_final, nb_final, atol=OFFSET_TOL * box.max())
+    c_final = np.concatenate([cen[clean_idx]] + acc_cen)
+    r2_final = np.concatenate([r2[clean_idx]] + acc_r2)
+    f_final = np.concatenate([flat[clean_idx], np.zeros(acc.shape[0], dtype=bool)])
+    labels, _ = polytope_labels(final_pts, S_final, nb_final, c_final, r2_final, f_final,
+                                atol=OFFSET_TOL * box.max())
     return _result(final_pts, imgs, S_final, nb_final, v_final, labels, n, box, stats)
 
 
