@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sph.points import PointTree, estimate_at
+from sph.points import PointNeighbourhoods
 
 from .. import random as hrandom
 from ..particles import STAR
@@ -131,6 +131,7 @@ class Feedback(Effect):
             p.add_field("PPEntropy", 0.0)
         self.injected = getattr(self, "injected", 0.0)
         self._cache = None
+        self._near = None
         stars = np.flatnonzero(p.kind == STAR)
         # stars born before the run's start (an initial old population) have given what they
         # released by then: it is not given again at the first step
@@ -148,9 +149,12 @@ class Feedback(Effect):
     def restore(self, state):
         self.injected = float(state["injected"])
         self._cache = None
+        self._near = None
 
     def reindex(self, sim, src):
         self._cache = None
+        if self._near is not None:
+            self._near.reindex(src[:sim.n_gas])     # the gas comes first, in order
 
     # ------------------------------------------------------------------ the budget
     def due(self, sim, s) -> np.ndarray:
@@ -176,21 +180,20 @@ class Feedback(Effect):
         return np.where(known, erg / u.energy, 0.0)
 
     # ------------------------------------------------------------------ the gas around stars
-    def _tree(self, sim):
+    def _estimate(self, sim, s):
+        """sph.points estimate at the stars ``s`` from the gas now (memoised per time; the
+        gas near the stars is kept between times in Verlet lists, sph.points)."""
         key = (sim.t, id(sim.particles.pos))          # positions change only with t
         if self._cache is None or self._cache[0] != key:
-            ng = sim.n_gas
-            self._cache = (key, PointTree(sim.particles.pos[:ng], sim.box), {})
-        return self._cache[1]
-
-    def _estimate(self, sim, s):
-        """sph.points estimate at the stars ``s`` from the gas now (cached per time)."""
-        tree = self._tree(sim)
-        memo = self._cache[2]
+            self._cache = (key, {})
+        memo = self._cache[1]
         k = s.tobytes()
         if k not in memo:
-            ng = sim.n_gas
-            memo[k] = estimate_at(sim.particles.pos[s], tree, sim.particles.mass[:ng], self.n_nb)
+            p, ng = sim.particles, sim.n_gas
+            if self._near is None:
+                self._near = PointNeighbourhoods(sim.box)
+            memo[k] = self._near.estimate(p.ids[s], p.pos[s], p.pos[:ng], p.mass[:ng],
+                                          self.n_nb)
         return memo[k]
 
     def _live(self, sim) -> np.ndarray:
