@@ -72,6 +72,8 @@ class Estimate:
                others have h = h_guess, rho, f, drho_dh, residual NaN, iterations and
                gathers 0, converged True, empty gather rows (see :func:`estimate`)
     mass_form  the constraint's mass form, "own" (N_nb m_i) or "mean" (N_nb m_bar)
+    tree       the sph.tree.Tree of the positions (for searches near other points, e.g.
+               sph.points.estimate_in_tree)
     """
     rho: np.ndarray
     h: np.ndarray
@@ -89,6 +91,7 @@ class Estimate:
     pairs: Pairs | None = None
     active: np.ndarray | None = None
     mass_form: str = "mean"
+    tree: object = None
 
     @property
     def n_unconverged(self) -> int:
@@ -355,7 +358,7 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
                    residual=put(resid[sel], np.nan), iterations=put(evals[sel], 0),
                    gathers=put(gathers[sel], 0), converged=put(st == smoothing.CONVERGED, True),
                    n_neighbours=float(n_neighbours), rho_floor=float(rho_floor), box=b,
-                   active=act, mass_form=mass_form)
+                   active=act, mass_form=mass_form, tree=t)
     if symmetrized:
         res.rho_sym = _to_input(t, _kernel_sums(t, m[t.row_orig], h, True, threads)[0])
     if emit:    # the gather lists come with the h solve; the pairs follow from them

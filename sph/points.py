@@ -21,10 +21,13 @@ with the particles inside that support, and f = 1 (h no longer depends on the po
 d rho / d x_i = m_i grad_i W exactly), like the seed's density floor caps h of isolated
 particles (eq. 2.6); ``PointEstimate.capped`` marks them.
 
-Neighbours come from scipy's cKDTree (periodic through ``boxsize``): the k nearest particles
-are the candidates, with k doubled for the points whose support 2h does not fit inside them;
-h is then the root of the constraint within the candidates (sph.smoothing.solve_one, the
-particles' own solver). The result lists, per point, the particles inside 2h, nearest first.
+Neighbours: the k nearest particles are the candidates, with k doubled for the points whose
+support 2h does not fit inside them; h is then the root of the constraint within the
+candidates (sph.smoothing.solve_one, the particles' own solver). The result lists, per
+point, the particles inside 2h, nearest first. ``estimate_at`` finds the k nearest with
+scipy's cKDTree (periodic through ``boxsize``; the reference); ``estimate_in_tree`` with
+ball searches in an sph.tree.Tree, such as the one the SPH density of the same positions
+was computed on (the feedback's path: no tree of its own per substep).
 
 Units: those of the inputs (positions and h in one length unit, rho in mass / length^D).
 """
@@ -38,6 +41,7 @@ from scipy.spatial import cKDTree
 
 from dtfe import validate
 
+from . import tree as _tree
 from .kernel import SUPPORT, W, dW_dh
 from .smoothing import CONVERGED, solve_one, volume_constant
 
@@ -56,6 +60,7 @@ class PointEstimate:
     dx: np.ndarray
     r: np.ndarray
     capped: np.ndarray = None
+    reach: np.ndarray = None      # distance of the last candidate each solution used
 
     @property
     def counts(self) -> np.ndarray:
@@ -122,15 +127,12 @@ def estimate_at(points, tree: PointTree, masses, n_neighbours: float = 50.0,
         return d.reshape(todo.size, k), j.reshape(todo.size, k)
 
     return _estimate(points, tree.x, tree.box, masses, n_neighbours, m_ref, tol, max_iter,
-                     nearest)[0]
+                     nearest)
 
 
 def _estimate(points, x, box, masses, n_neighbours, m_ref, tol, max_iter, nearest):
     """The estimate of ``estimate_at`` from ``nearest(todo, k)``, the k nearest particles of
-    the points ``todo`` as sorted (distances, indices), each (len(todo), k); returns it and
-    each point's reach, the distance of the last candidate its solution looked at. A
-    ``nearest`` that cannot answer for some points returns None for them in ``d``'s rows
-    (NaN); the estimate then stops and returns (None, those points)."""
+    the points ``todo`` as sorted (distances, indices), each (len(todo), k)."""
     n, ndim = x.shape
     m = validate.as_masses(masses, n)
     if m_ref is None:
@@ -147,9 +149,6 @@ def _estimate(points, x, box, masses, n_neighbours, m_ref, tol, max_iter, neares
     capped = np.zeros(P, dtype=bool)
     while todo.size:
         d, j = nearest(todo, k)
-        lost = np.isnan(d[:, -1])
-        if lost.any():
-            return None, todo[lost]
         hs, rs, ds = np.zeros(todo.size), np.zeros(todo.size), np.zeros(todo.size)
         ok = np.zeros(todo.size, dtype=np.bool_)
         _solve_points(np.ascontiguousarray(d), np.ascontiguousarray(m[j]), k, ndim, cvol, Mr,
@@ -191,251 +190,129 @@ def _estimate(points, x, box, masses, n_neighbours, m_ref, tol, max_iter, neares
                               minlength=P)[c]
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.where(capped, 1.0, 1.0 / (1.0 + h * drho / (ndim * rho)))
-    return PointEstimate(h, rho, drho, f, offsets, index, dx, r, capped), reach
+    return PointEstimate(h, rho, drho, f, offsets, index, dx, r, capped, reach)
 
 
 @njit(cache=True)
-def _displacements(x, x0, box, periodic):
-    """|x_i - x0_i| (minimum image in a periodic box)."""
-    n, ndim = x.shape
-    out = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for c in range(ndim):
-            d = x[i, c] - x0[i, c]
-            if periodic:
-                d -= box[c] * np.round(d / box[c])
-            s += d * d
-        out[i] = np.sqrt(s)
-    return out
+def _start_radius(tree, xq, k):
+    """A first search radius at xq: the radius holding k particles at the mean density of
+    the smallest tree node on the way down to xq that holds at least 4k particles (the
+    caller doubles it while it holds fewer)."""
+    start, end, child, center, half = tree.start, tree.end, tree.child, tree.center, tree.half
+    ndim = xq.size
+    node = 0
+    while child[node] >= 0:
+        c = child[node]
+        best, bd = c, np.inf
+        for cc in (c, c + 1):            # the child whose box is nearer xq
+            d = 0.0
+            for a in range(ndim):
+                e = abs(xq[a] - center[cc, a]) - half[cc, a]
+                if e > 0.0:
+                    d += e * e
+            if d < bd:
+                best, bd = cc, d
+        if end[best] - start[best] < 4 * k:
+            break
+        node = best
+    vol, rmax = 1.0, 0.0
+    for a in range(ndim):
+        vol *= 2.0 * max(half[node, a], 1e-300)
+        rmax = max(rmax, half[node, a])
+    ball = vol * k / (end[node] - start[node])           # the volume that holds k
+    r = (ball / np.pi) ** 0.5 if ndim == 2 else (3.0 * ball / (4.0 * np.pi)) ** (1.0 / 3.0)
+    return min(r, 2.0 * rmax)
 
 
 @njit(cache=True)
-def _dist(x, j, p, box, periodic):
-    s = 0.0
-    for c in range(x.shape[1]):
-        d = x[j, c] - p[c]
-        if periodic:
-            d -= box[c] * np.round(d / box[c])
-        s += d * d
-    return np.sqrt(s)
+def _nearest_in_tree(tree, points, radii, k, n_cap, out_d, out_j):
+    """The k nearest particles of each point, sorted by distance with ties by index, from
+    a ball search (sph.tree.collect) of radius radii[q], doubled while it holds fewer than
+    k (up to n_cap, half the shortest periodic side); radii[q] is updated. Rows of a point
+    that cannot be served within n_cap get NaN distances."""
+    stack = np.empty(_tree._STACK, dtype=np.int64)
+    cap = 8 * k
+    rows = np.empty(cap, np.int64)
+    d2 = np.empty(cap)
+    dummy = np.zeros(1)
+    n = tree.pos.shape[0]
+    for q in range(points.shape[0]):
+        R = radii[q]
+        while True:
+            cnt = _tree.collect(tree, points[q], R, dummy, dummy, False, stack, rows, d2)
+            if cnt > rows.size:
+                rows = np.empty(2 * cnt, np.int64)
+                d2 = np.empty(2 * cnt)
+                continue
+            if cnt >= k or cnt >= n or R >= n_cap:
+                break
+            R = min(2.0 * R, n_cap)
+        radii[q] = R
+        if cnt < k:
+            out_d[q, :] = np.nan
+            continue
+        orig = tree.row_orig[rows[:cnt]]
+        dd = d2[:cnt]
+        order = np.argsort(dd)
+        sd, so = dd[order], orig[order]
+        # equal distances (lattices) in index order: the order never depends on the radius
+        a = 0
+        while a < k:
+            e = a + 1
+            while e < cnt and sd[e] == sd[a]:
+                e += 1
+            if e - a > 1:
+                so[a:e] = np.sort(so[a:e])
+            a = e
+        for c in range(k):
+            out_d[q, c] = np.sqrt(sd[c])
+            out_j[q, c] = so[c]
 
 
-@njit(cache=True)
-def _candidates(points, rows, ptr, idx, fast, x, box, periodic, limit):
-    """Per point q: the particles of its list (row rows[q]) and the fast ones, at a current
-    distance below limit[q], sorted by distance (ties by index): CSR (cptr, cidx, cd)."""
-    P = points.shape[0]
-    counts = np.zeros(P, np.int64)
-    cap = 0
-    for q in range(P):
-        r = rows[q]
-        cap += ptr[r + 1] - ptr[r] + fast.size
-    cidx = np.empty(cap, np.int64)
-    cd = np.empty(cap)
-    cptr = np.zeros(P + 1, np.int64)
-    pos = 0
-    for q in range(P):
-        r = rows[q]
-        a, b = ptr[r], ptr[r + 1]
-        i, f = a, 0
-        start = pos
-        # merge the sorted list and the sorted fast particles, each particle once
-        while i < b or f < fast.size:
-            if f >= fast.size or (i < b and idx[i] < fast[f]):
-                j = idx[i]
-                i += 1
-            elif i >= b or fast[f] < idx[i]:
-                j = fast[f]
-                f += 1
-            else:
-                j = idx[i]
-                i += 1
-                f += 1
-            d = _dist(x, j, points[q], box, periodic)
-            if d < limit[q]:
-                cidx[pos] = j
-                cd[pos] = d
-                pos += 1
-        order = np.argsort(cd[start:pos], kind="mergesort")
-        cidx[start:pos] = cidx[start:pos][order]
-        cd[start:pos] = cd[start:pos][order]
-        counts[q] = pos - start
-        cptr[q + 1] = pos
-    return cptr, cidx[:pos], cd[:pos]
+def estimate_in_tree(points, tree, masses, n_neighbours: float = 50.0,
+                     m_ref: float | None = None, tol: float = 1e-13, max_iter: int = 100,
+                     radius_guess=None, positions=None) -> PointEstimate:
+    """``estimate_at`` from an sph.tree.Tree of the particles (the one the SPH density was
+    computed on: ``sph.estimate(...).tree``), so a caller that has it builds no tree of
+    its own. The k nearest particles come from ball searches, sorted by distance with ties
+    by index, so the result does not depend on ``radius_guess`` (P,) (a first search
+    radius per point, e.g. the last call's ``PointEstimate.reach``; default from the
+    tree's nodes), only the cost. Agrees with estimate_at to round-off (the distances are
+    computed as sph.tree does). ``masses`` in the caller's order (tree.row_orig);
+    ``positions``, the same (the tree's, un-permuted, by default), saves that copy."""
+    box = None if not np.isfinite(tree.box).all() else np.asarray(tree.box, dtype=np.float64)
+    pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    ndim = tree.pos.shape[1]
+    if pts.shape[1] != ndim or not np.isfinite(pts).all():
+        raise ValueError(f"points must be finite with {ndim} coordinates")
+    if box is not None:
+        pts = np.mod(pts, box)
+    if positions is None:
+        x = np.empty_like(tree.pos)
+        x[tree.row_orig] = tree.pos            # the caller's order, for separations
+    else:
+        x = np.asarray(positions, dtype=np.float64)
+        if x.shape != tree.pos.shape:
+            raise ValueError(f"positions {x.shape} do not match the tree's {tree.pos.shape}")
+    n_cap = np.inf if box is None else 0.5 * box.min() * (1 - 1e-9)
+    radii = np.empty(pts.shape[0])
+    if radius_guess is not None:
+        radii[:] = np.asarray(radius_guess, dtype=np.float64)
+    ok_guess = np.isfinite(radii) & (radii > 0) if radius_guess is not None else None
 
+    def nearest(todo, k):
+        r = radii[todo]
+        need = np.ones(todo.size, bool) if ok_guess is None else ~ok_guess[todo]
+        for i in np.flatnonzero(need):
+            r[i] = _start_radius(tree, pts[todo[i]], k)
+        d, j = np.empty((todo.size, k)), np.zeros((todo.size, k), np.int64)
+        _nearest_in_tree(tree, pts[todo], r, k, n_cap, d, j)
+        radii[todo] = r
+        lost = np.isnan(d[:, -1])
+        if lost.any():          # beyond half a periodic box: the minimum image cannot serve
+            fall = PointTree(x, box)
+            dl, jl = fall.tree.query(pts[todo[lost]], k=k)
+            d[lost], j[lost] = dl.reshape(-1, k), jl.reshape(-1, k)
+        return d, j
 
-class PointNeighbourhoods:
-    """``estimate_at`` for a set of moving points (star particles, by key) evaluated again and
-    again as the particles move: Verlet lists with a skin (Verlet 1967), exact at every call.
-
-    At a build, point p (at p_0) keeps the particles within R_p = (1 + skin) r_p of it, r_p
-    the reach of its estimate then (the distance of the last candidate its solution used),
-    and the particle positions x_0 are kept. At a later call with positions x, a particle
-    outside p's list is at least R_p - |p - p_0| - |x_j - x_0j| from p. Particles that moved
-    more than delta_0 = skin/2 min_p r_p ("fast") join every list; the others moved at most
-    delta, so every particle closer to p than T_p = R_p - |p - p_0| - delta is a candidate,
-    and the k nearest candidates closer than T_p are the k nearest particles. A point with
-    fewer than the k it needs, a key not seen yet, or more than ``max_fast`` fast particles
-    make a new build (new keys alone, up to 32, get lists from their distances to x_0).
-    The result does not depend on when the lists were built: the candidates' distances are
-    computed one way (minimum image, summed over axes) and sorted with ties by index, so a
-    run restarted with no lists gives the same numbers. Against ``estimate_at`` (cKDTree
-    distances) they agree to round-off.
-
-    ``stats``: builds (full), added (points added without a build), calls.
-    """
-
-    def __init__(self, box=None, skin: float = 0.5, max_fast: int | None = None):
-        if not skin > 0:
-            raise ValueError(f"skin must be positive; got {skin}")
-        self.box_in, self.skin, self.max_fast = box, float(skin), max_fast
-        self.stats = {"builds": 0, "added": 0, "calls": 0}
-        self.reset()
-
-    def reset(self):
-        """Forget the lists."""
-        self._keys = None
-
-    def reindex(self, src):
-        """The particles were renumbered: particle k is the former particle src[k]; those
-        not in ``src`` are gone (the lists stay exact: a particle gone is no candidate)."""
-        if self._keys is None:
-            return
-        src = np.asarray(src, dtype=np.int64)
-        inv = np.full(self._x0.shape[0], -1, dtype=np.int64)
-        inv[src] = np.arange(src.size)
-        new = inv[self._idx]
-        keep = new >= 0
-        owner = np.repeat(np.arange(self._keys.size), np.diff(self._ptr))[keep]
-        self._idx = new[keep]
-        self._ptr = np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=self._keys.size))]
-                                   ).astype(np.int64)
-        # renumbering can break the lists' index order, which the candidate merge needs
-        order = np.lexsort((self._idx, owner))
-        self._idx = self._idx[order]
-        self._x0 = self._x0[src]
-
-    def estimate(self, keys, points, positions, masses, n_neighbours: float = 50.0,
-                 m_ref: float | None = None, tol: float = 1e-13, max_iter: int = 100
-                 ) -> PointEstimate:
-        """SPH estimate at ``points`` (P, D), whose unique integer ``keys`` name them across
-        calls, from the particles at ``positions`` with ``masses`` (as estimate_at)."""
-        x = validate.as_positions(positions)
-        box = validate.as_box(self.box_in, x.shape[1])
-        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
-        pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
-        if pts.shape != (keys.size, x.shape[1]) or not np.isfinite(pts).all():
-            raise ValueError(f"points must be finite, one row of {x.shape[1]} per key")
-        if box is not None:
-            pts = np.mod(pts, box)
-        self.stats["calls"] += 1
-        args = (masses, n_neighbours, m_ref, tol, max_iter)
-        if keys.size == 0:
-            return _estimate(pts, x, box, masses, n_neighbours, m_ref, tol, max_iter,
-                             None)[0]
-        if self._keys is not None and self._x0.shape == x.shape:
-            new = ~np.isin(keys, self._keys)
-            if new.any() and new.sum() <= 32:
-                self._add(keys[new], pts[new], x, box, *args)
-            if not new.any() or new.sum() <= 32:
-                est = self._from_lists(keys, pts, x, box, *args)
-                if est is not None:
-                    return est
-        tree_est = self._build(keys, pts, x, box, *args)
-        est = self._from_lists(keys, pts, x, box, *args)
-        if est is None:         # a support beyond half a periodic box: no lists for these
-            self.reset()
-            return tree_est
-        return est
-
-    # ---------------------------------------------------------------- lists
-    def _build(self, keys, pts, x, box, masses, n_nb, m_ref, tol, max_iter):
-        tree = PointTree(x, box)
-
-        def nearest(todo, k):
-            d, j = tree.tree.query(pts[todo], k=k)
-            return d.reshape(todo.size, k), j.reshape(todo.size, k)
-
-        est, reach = _estimate(pts, x, box, masses, n_nb, m_ref, tol, max_iter, nearest)
-        R = self._radii(reach, box)
-        lists = tree.tree.query_ball_point(pts, R, return_sorted=True)
-        self._store(keys, pts, R, lists, x, reach)
-        self.stats["builds"] += 1
-        return est
-
-    def _radii(self, reach, box):
-        R = (1.0 + self.skin) * reach
-        return R if box is None else np.minimum(R, 0.5 * box.min() * (1 - 1e-9))
-
-    def _store(self, keys, pts, R, lists, x, reach):
-        order = np.argsort(keys)
-        self._keys, self._p0, self._R = keys[order], pts[order].copy(), R[order]
-        counts = np.array([len(lists[i]) for i in order], dtype=np.int64)
-        self._ptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        self._idx = (np.concatenate([np.asarray(lists[i], dtype=np.int64) for i in order])
-                     if len(order) else np.zeros(0, np.int64))
-        self._x0 = x.copy()
-        self._delta0 = 0.5 * self.skin * float(reach.min())
-
-    def _add(self, keys, pts, x, box, masses, n_nb, m_ref, tol, max_iter):
-        """Lists for new keys without a build: their distances to every particle."""
-        periodic = box is not None
-        b = box if periodic else np.ones(x.shape[1])
-        d_now = np.stack([_point_distances(x, p, b, periodic) for p in pts])
-
-        def nearest(todo, k):
-            j = np.argsort(d_now[todo], axis=1, kind="stable")[:, :k]
-            return np.take_along_axis(d_now[todo], j, axis=1), j
-
-        _, reach = _estimate(pts, x, box, masses, n_nb, m_ref, tol, max_iter, nearest)
-        R = self._radii(reach, box)
-        lists = [np.flatnonzero(_point_distances(self._x0, p, b, periodic) <= r)
-                 for p, r in zip(pts, R)]
-        old = [self._idx[self._ptr[i]:self._ptr[i + 1]] for i in range(self._keys.size)]
-        keys_all = np.concatenate([self._keys, keys])
-        p0 = np.concatenate([self._p0, pts])
-        R_all = np.concatenate([self._R, R])
-        x0, delta0 = self._x0, min(self._delta0, 0.5 * self.skin * float(reach.min()))
-        self._store(keys_all, p0, R_all, old + lists, x0, np.array([np.inf]))
-        self._delta0 = delta0
-        self.stats["added"] += keys.size
-
-    def _from_lists(self, keys, pts, x, box, masses, n_nb, m_ref, tol, max_iter):
-        rows = np.searchsorted(self._keys, keys)
-        periodic = box is not None
-        b = box if periodic else np.ones(x.shape[1])
-        disp = _displacements(x, self._x0, b, periodic)
-        fast = np.flatnonzero(disp > self._delta0)
-        max_fast = self.max_fast if self.max_fast is not None else max(64, x.shape[0] // 50)
-        if fast.size > max_fast:
-            self.stats["fast"] = self.stats.get("fast", 0) + 1
-            return None
-        delta = float(disp[disp <= self._delta0].max()) if fast.size < disp.size else 0.0
-        moved = _displacements(pts, self._p0[rows], b, periodic)
-        limit = self._R[rows] - moved - delta
-        cptr, cidx, cd = _candidates(pts, rows, self._ptr, self._idx, fast, x, b, periodic,
-                                     limit)
-        counts = np.diff(cptr)
-
-        def nearest(todo, k):
-            short = counts[todo] < k
-            col = cptr[todo][:, None] + np.minimum(np.arange(k)[None, :],
-                                                   np.maximum(counts[todo] - 1, 0)[:, None])
-            d = cd[np.minimum(col, max(cd.size - 1, 0))] if cd.size else np.full(col.shape, np.nan)
-            j = cidx[np.minimum(col, max(cidx.size - 1, 0))] if cidx.size else np.zeros(col.shape, np.int64)
-            d = np.where(short[:, None], np.nan, d)
-            return d, j
-
-        est = _estimate(pts, x, box, masses, n_nb, m_ref, tol, max_iter, nearest)[0]
-        if est is None:
-            self.stats["short"] = self.stats.get("short", 0) + 1
-        return est
-
-
-@njit(cache=True)
-def _point_distances(x, p, box, periodic):
-    out = np.empty(x.shape[0])
-    for j in range(x.shape[0]):
-        out[j] = _dist(x, j, p, box, periodic)
-    return out
+    return _estimate(pts, x, box, masses, n_neighbours, m_ref, tol, max_iter, nearest)

@@ -12,8 +12,9 @@ from hydro.analytic import sedov
 from hydro.blocks import BlockTimeline
 from hydro.particles import STAR
 from hydro.stars import feedback as FB
+import sph
 from sph.kernel import W, dW_dh
-from sph.points import PointNeighbourhoods, PointTree, estimate_at
+from sph.points import PointTree, estimate_at, estimate_in_tree
 
 GAMMA = 5.0 / 3.0
 
@@ -26,87 +27,52 @@ def _brute(x, m, p, h, box):
     return r, (m * W(r, h)).sum(), (m * dW_dh(r, h)).sum()
 
 
-def _moving_sets(box, coherent=False, steps=24, seed=5):
-    """Particles and points moving for ``steps`` steps (a few particles 40x faster, one
-    point joining half way, 20 particles removed every fourth step): (keys, points,
-    positions, masses, kept-particle map or None) per step. ``coherent``: all particles
-    drift alike and the points five times as fast the other way (the points' own
-    displacement then decides when the lists are stale)."""
-    rng = np.random.default_rng(seed)
-    n, P = 6000, 30
+@pytest.mark.parametrize("box", [1.0, None])
+def test_point_estimate_in_the_density_tree_is_estimate_at(box):
+    """sph.points.estimate_in_tree, in the tree sph.estimate built for the particles' own
+    densities, gives estimate_at's neighbours and densities (points in the bulk, in a void
+    that needs a second, larger search and at the seam), whatever the first search radius:
+    none, 1e-6 of the spacing, the whole box: bit for bit the same numbers."""
+    rng = np.random.default_rng(4)
+    n = 4000
     x = rng.random((n, 3)) if box else rng.normal(size=(n, 3))
-    m = rng.uniform(0.5, 1.5, n)
-    keys = rng.choice(10 ** 6, P, replace=False)
-    p = rng.random((P, 3)) if box else 0.5 * rng.normal(size=(P, 3))
-    v = 0.004 * rng.normal(size=(n, 3))
-    v[:10] *= 40.0
-    vp = 0.004 * rng.normal(size=(P, 3))
-    if coherent:
-        v = np.tile([0.001, 0.001, 0.001], (n, 1))
-        vp = np.tile([-0.005, -0.005, -0.005], (P, 1))
-    for it in range(steps):
-        x, p = x + v, p + vp
-        if box:
-            x, p = np.mod(x, box), np.mod(p, box)
-        keep = None
-        if it % 4 == 3:
-            keep = np.sort(rng.choice(len(x), len(x) - 20, replace=False))
-            x, m, v = x[keep], m[keep], v[keep]
-        if it == steps // 2:
-            keys = np.append(keys, 10 ** 7)
-            p = np.vstack([p, 0.5 * np.ones(3)])
-            vp = np.vstack([vp, np.zeros(3)])
-        sel = np.sort(rng.choice(len(keys), len(keys) - 5, replace=False))
-        yield keys[sel], p[sel], x, m, keep
+    if box:
+        x = x[np.linalg.norm(x - 0.5, axis=1) > 0.3]           # a void at the centre
+    m = rng.uniform(0.5, 1.5, len(x))
+    pts = np.vstack([rng.random((20, 3)) if box else 0.5 * rng.normal(size=(20, 3)),
+                     [[0.5, 0.5, 0.5]], [[0.999, 0.001, 0.5]] if box else [[3.0, 0, 0]]])
+    tree = sph.estimate(x, m, 50, box=box).tree
+    ref = estimate_at(pts, PointTree(x, box), m, 50)
+    runs = [estimate_in_tree(pts, tree, m, 50, radius_guess=g)
+            for g in (None, np.full(len(pts), 1e-8), np.full(len(pts), 10.0))]
+    e = runs[0]
+    assert np.array_equal(e.offsets, ref.offsets) and np.array_equal(e.index, ref.index)
+    assert np.abs(e.rho / ref.rho - 1).max() < 1e-14
+    assert np.abs(e.h / ref.h - 1).max() < 1e-14
+    assert np.abs(e.f / ref.f - 1).max() < 1e-12
+    far = 20 if box else 21                    # the void's centre, the open set's outskirt
+    assert e.reach[far] > 1.3 * e.reach[:20].max()
+    for o in runs[1:]:
+        for a in ("h", "rho", "f", "dx", "r", "index", "reach"):
+            assert np.array_equal(getattr(e, a), getattr(o, a))
 
 
-@pytest.mark.parametrize("box,coherent", [(1.0, False), (None, False), (1.0, True)])
-def test_point_neighbourhoods_are_exact_and_independent_of_history(box, coherent):
-    """The Verlet lists of sph.points.PointNeighbourhoods give estimate_at's neighbours and
-    densities at every step while particles and points move, particles are removed and a
-    point joins, and the very numbers of a fresh instance (no lists yet: a restart); the
-    lists are reused (fewer builds than calls), so the bound is exercised, not bypassed."""
-    near = PointNeighbourhoods(box)
-    for keys, p, x, m, keep in _moving_sets(box, coherent):
-        if keep is not None:
-            near.reindex(keep)
-        e = near.estimate(keys, p, x, m, 50)
-        ref = estimate_at(p, PointTree(x, box), m, 50)
-        fresh = PointNeighbourhoods(box).estimate(keys, p, x, m, 50)
-        assert np.array_equal(e.offsets, ref.offsets) and np.array_equal(e.index, ref.index)
-        assert np.abs(e.rho / ref.rho - 1).max() < 1e-14
-        assert np.abs(e.h / ref.h - 1).max() < 1e-14
-        for a in ("h", "rho", "f", "dx", "r", "index"):
-            assert np.array_equal(getattr(e, a), getattr(fresh, a))
-    assert near.stats["builds"] <= near.stats["calls"] // 3
-    assert near.stats["added"] >= 1
-
-
-def test_point_neighbourhoods_bound_counts_both_displacements():
-    """The worst case the lists must survive: a point moves 0.49 of its reach r towards a
-    clump of particles just outside its list (at 1.52 r), and the clump moves 0.24 r towards
-    it (below the 'fast' threshold r/4): the clump ends inside the support. The estimate
-    must see it (it does if the lists' bound subtracts both displacements)."""
-    rng = np.random.default_rng(8)
-    x = rng.random((6000, 3))
+def test_point_estimate_in_tree_orders_ties_by_index():
+    """On a BCC lattice a point at a lattice site has shells of equidistant particles: the
+    order of each shell (and so every sum) must not depend on the search radius."""
+    from hydro.ic import bcc_lattice
+    x = bcc_lattice(8, 1.0)
     m = np.ones(len(x))
-    p = np.array([[0.3, 0.5, 0.5]])
-    near = PointNeighbourhoods(1.0)
-    near.estimate([7], p, x, m, 50)
-    r = near._R[0] / 1.5                       # the reach at the build
-    clump = p + [1.52 * r, 0.0, 0.0] + 0.01 * r * rng.normal(size=(20, 3))
-    x2 = np.vstack([x, clump])
-    m2 = np.ones(len(x2))
-    near.estimate([7], p, x2 - [[1e-9, 0, 0]], m2, 50)   # lists rebuilt with the clump outside
-    r = near._R[0] / 1.5
-    y = x2.copy()
-    y[6000:, 0] -= 0.24 * r
-    q = p + [0.49 * r, 0.0, 0.0]
-    e = near.estimate([7], q, y, m2, 50)
-    ref = estimate_at(q, PointTree(y, 1.0), m2, 50)
-    assert np.isin(np.arange(6000, 6020), ref.index).sum() >= 10     # the clump is inside
-    assert np.array_equal(np.sort(e.index), np.sort(ref.index))
-    assert abs(e.rho[0] / ref.rho[0] - 1) < 1e-14
+    tree = sph.estimate(x, m, 50, box=1.0).tree
+    p = x[[0, 100]] + 1e-3 * np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    a = estimate_in_tree(p, tree, m, 50)
+    b = estimate_in_tree(p, tree, m, 50, radius_guess=np.full(2, 0.49))
+    for k in ("h", "rho", "index", "r", "reach"):
+        assert np.array_equal(getattr(a, k), getattr(b, k))
+    row = a.index[a.offsets[0]:a.offsets[1]]
+    r = a.r[a.offsets[0]:a.offsets[1]]
+    tied = r[1:] == r[:-1]
+    assert tied.sum() > 10 and (row[1:][tied] > row[:-1][tied]).all()
 
 
 @pytest.mark.parametrize("box", [1.0, None])

@@ -49,7 +49,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sph.points import PointNeighbourhoods
+from sph import tree as sph_tree
+from sph.points import estimate_in_tree
 
 from .. import random as hrandom
 from ..particles import STAR
@@ -131,7 +132,7 @@ class Feedback(Effect):
             p.add_field("PPEntropy", 0.0)
         self.injected = getattr(self, "injected", 0.0)
         self._cache = None
-        self._near = None
+        self._reach_ids, self._reach = np.zeros(0, np.int64), np.zeros(0)
         stars = np.flatnonzero(p.kind == STAR)
         # stars born before the run's start (an initial old population) have given what they
         # released by then: it is not given again at the first step
@@ -149,12 +150,9 @@ class Feedback(Effect):
     def restore(self, state):
         self.injected = float(state["injected"])
         self._cache = None
-        self._near = None
 
     def reindex(self, sim, src):
         self._cache = None
-        if self._near is not None:
-            self._near.reindex(src[:sim.n_gas])     # the gas comes first, in order
 
     # ------------------------------------------------------------------ the budget
     def due(self, sim, s) -> np.ndarray:
@@ -181,20 +179,43 @@ class Feedback(Effect):
 
     # ------------------------------------------------------------------ the gas around stars
     def _estimate(self, sim, s):
-        """sph.points estimate at the stars ``s`` from the gas now (memoised per time; the
-        gas near the stars is kept between times in Verlet lists, sph.points)."""
+        """sph.points estimate at the stars ``s`` from the gas now (memoised per time), in
+        the SPH density's tree of the gas when there is one (built at these positions
+        every substep), else in a tree of its own; the search starts from each star's last
+        reach (the result does not depend on it)."""
         key = (sim.t, id(sim.particles.pos))          # positions change only with t
         if self._cache is None or self._cache[0] != key:
-            self._cache = (key, {})
+            tree = getattr(sim.dens, "tree", None) if sim.dens is not None else None
+            self._cache = (key, {}, tree)
         memo = self._cache[1]
         k = s.tobytes()
         if k not in memo:
             p, ng = sim.particles, sim.n_gas
-            if self._near is None:
-                self._near = PointNeighbourhoods(sim.box)
-            memo[k] = self._near.estimate(p.ids[s], p.pos[s], p.pos[:ng], p.mass[:ng],
-                                          self.n_nb)
+            tree = self._cache[2]
+            if tree is None or tree.pos.shape[0] != ng:
+                tree = sph_tree.build(np.ascontiguousarray(p.pos[:ng]), sim.box)
+                self._cache = (key, memo, tree)
+            ids = p.ids[s]
+            est = estimate_in_tree(p.pos[s], tree, p.mass[:ng], self.n_nb,
+                                   radius_guess=self._guess(ids), positions=p.pos[:ng])
+            self._remember(ids, est.reach)
+            memo[k] = est
         return memo[k]
+
+    def _guess(self, ids):
+        """First search radii: 1.1 times each star's last reach (NaN: none yet)."""
+        if getattr(self, "_reach_ids", np.zeros(0)).size == 0:
+            return None
+        i = np.minimum(np.searchsorted(self._reach_ids, ids), self._reach_ids.size - 1)
+        return np.where(self._reach_ids[i] == ids, 1.1 * self._reach[i], np.nan)
+
+    def _remember(self, ids, reach):
+        if not hasattr(self, "_reach_ids"):
+            self._reach_ids, self._reach = np.zeros(0, np.int64), np.zeros(0)
+        k = np.concatenate([ids, self._reach_ids])
+        v = np.concatenate([reach, self._reach])
+        self._reach_ids, first = np.unique(k, return_index=True)     # the newest first
+        self._reach = v[first]
 
     def _live(self, sim) -> np.ndarray:
         """Stars with a live pressure particle."""

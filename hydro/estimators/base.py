@@ -42,6 +42,8 @@ class DensityResult:
     h: np.ndarray
     info: dict = field(default_factory=dict)
     f: np.ndarray | None = None     # SPH grad-h factors (eq. 2.8), for restarts
+    tree: object = None             # sph.tree.Tree of these gas positions (SPH), for effects
+                                    # that search near other points (feedback)
 
 
 class Estimator(ABC):

@@ -180,7 +180,7 @@ class SPHEstimator(Estimator):
                 "time_neighbours": t1 - t0,              # tree, neighbour search, h solve
                 "time_jacobian": time.perf_counter() - t1}
         return DensityResult(rho=rho, jacobian=jac, pairs=PairSet(pr.i, pr.j, pr.dx, B), h=h,
-                             info=info, f=f)
+                             info=info, f=f, tree=est.tree)
 
     def restore(self, rho, h, f):
         """The state a restart needs: the last densities, smoothing lengths and grad-h
