@@ -318,19 +318,18 @@ class Feedback(Effect):
         A = sim.particles.fields["PPEntropy"][s]
         c_pp = FB.pp_sound_speed(A, est, self.gamma)
         nb = est.index
-        ng = sim.n_gas
-        dt = np.full(ng, np.inf)
-        np.minimum.at(dt, nb, self._courant(sim, nb, self._sound(sim, nb) +
-                                            np.repeat(c_pp, est.counts)))
+        g, inv = np.unique(nb, return_inverse=True)      # work on the neighbours only
+        dt = np.full(g.size, np.inf)
+        np.minimum.at(dt, inv, self._courant(sim, nb, self._sound(sim, nb) +
+                                             np.repeat(c_pp, est.counts)))
         a = FB.pp_accelerations(est, A, self.gamma)
-        amag = np.sqrt(sum(np.bincount(nb, weights=a[:, c], minlength=ng) ** 2
+        amag = np.sqrt(sum(np.bincount(inv, weights=a[:, c], minlength=g.size) ** 2
                            for c in range(a.shape[1])))
-        g = np.unique(nb)
         with np.errstate(divide="ignore"):
-            dt[g] = np.minimum(dt[g], sim.acc_factor * np.sqrt(sim.dens.h[g] / amag[g]))
+            dt = np.minimum(dt, sim.acc_factor * np.sqrt(sim.dens.h[g] / amag))
         if wake:
-            sim.limit_steps(g, dt[g])
-        return g, dt[g]
+            sim.limit_steps(g, dt)
+        return g, dt
 
     def timestep(self, sim):
         p = sim.particles
@@ -355,39 +354,49 @@ class Feedback(Effect):
             return None
         est = self._estimate(sim, s)
         a_pp = FB.pp_accelerations(est, p.fields["PPEntropy"][s], self.gamma)
-        act = sim.active_gas
-        # the active gas and each one's step (weights of the momentum it receives)
-        on = np.zeros(ng, dtype=bool)
-        on[act] = True
-        dt_g = np.zeros(ng)
-        if isinstance(act, slice) or np.isscalar(sim.active_dt):
-            dt_g[act] = sim.active_dt if np.isscalar(sim.active_dt) else 1.0
-            w_g = np.ones(ng)                            # equal steps: weights cancel
-        else:
-            dt_g[act] = sim.active_dt[:act.size]
-            w_g = dt_g
-        ok = on[est.index]
+        ok, dt_e, w_e = self._active_neighbours(sim, est.index)
         m = p.mass[est.index]
         a = np.where(ok[:, None], a_pp, 0.0)
         own = est.owners()
         v = sim.vel_forces                  # the velocities at this time
         v_star = v[s]
-        power = (m * (a * v_star[own]).sum(axis=1) * dt_g[est.index]).sum()
+        power = (m * (a * v_star[own]).sum(axis=1) * dt_e).sum()
         mode = self.params["momentum_correction"]
         if mode != "none":
             gained = np.zeros((s.size, p.ndim))
             for c in range(p.ndim):
-                gained[:, c] = np.bincount(own, weights=m * a[:, c] * w_g[est.index],
-                                           minlength=s.size)
+                gained[:, c] = np.bincount(own, weights=m * a[:, c] * w_e, minlength=s.size)
             corr = FB.correction_accelerations(est, -gained, p.mass[:ng],
-                                               np.where(ok, w_g[est.index], 1.0), mode, ok)
+                                               np.where(ok, w_e, 1.0), mode, ok)
             a = a + corr
-            power += (m * (corr * v[est.index]).sum(axis=1) * dt_g[est.index]).sum()
+            power += (m * (corr * v[est.index]).sum(axis=1) * dt_e).sum()
         self.injected += float(power)
+        g, inv = np.unique(est.index, return_inverse=True)
         out = np.zeros_like(p.pos)
         for c in range(p.ndim):
-            out[:ng, c] = np.bincount(est.index, weights=a[:, c], minlength=ng)
+            out[g, c] = np.bincount(inv, weights=a[:, c], minlength=g.size)
         return out
+
+    @staticmethod
+    def _active_neighbours(sim, nb):
+        """For the neighbour entries nb (gas indices): active now?, the step of each active
+        one (0 otherwise), and the weight of the momentum it receives (its step; 1 where all
+        steps are equal, so the weights cancel)."""
+        act, adt = sim.active_gas, sim.active_dt
+        if isinstance(act, slice):
+            lo, hi = act.indices(sim.n_gas)[:2]
+            ok = (nb >= lo) & (nb < hi)
+            return ok, np.where(ok, adt if np.isscalar(adt) else 1.0, 0.0), np.ones(nb.size)
+        if act.size == 0:
+            return np.zeros(nb.size, bool), np.zeros(nb.size), np.ones(nb.size)
+        if not (act[1:] > act[:-1]).all():
+            raise ValueError("the active gas must be sorted")
+        i = np.minimum(np.searchsorted(act, nb), act.size - 1)
+        ok = act[i] == nb
+        if np.isscalar(adt):
+            return ok, np.where(ok, adt, 0.0), np.ones(nb.size)
+        dt_e = np.where(ok, adt[i], 0.0)
+        return ok, dt_e, dt_e
 
     def energy(self, sim):
         if self.params["method"] != "pp" or sim.n_gas == 0:
