@@ -1,7 +1,8 @@
 """The feedback's SPH estimate at the stars (sph.points) at every substep: a k-d tree of all
 gas built for it (cKDTree + estimate_at, the code before stop 15) against a search in the
 tree the SPH density was computed on (estimate_in_tree with the density's tree, which the
-substep builds anyway, and with the last reach as first radius), and against the same with
+substep builds anyway, with the last reach as first radius and the last candidate level
+as the first), and against the same with
 a tree of its own (the fallback, e.g. under DTFE), interleaved in one process.
 
     NUMBA_NUM_THREADS=1 python experiments/bench_feedback_points.py [--n 100000] [--stars 300]
@@ -55,7 +56,7 @@ def main(argv=None):
     sp, sv = x[src].copy(), v[src].copy()
     t = {"kdtree": 0.0, "density_tree": 0.0, "own_tree": 0.0}
     worst = 0.0
-    reach = None
+    reach = level = None
     for it in range(a.substeps):
         x += v * a.dt
         sp += sv * a.dt
@@ -63,17 +64,20 @@ def main(argv=None):
             j = rng.integers(len(x))
             sp, sv = np.vstack([sp, x[j]]), np.vstack([sv, v[j]])
             reach = None if reach is None else np.append(reach, np.nan)
+            level = None if level is None else np.append(level, 0)
         dens_tree = sph_tree.build(x, None)       # what the SPH density builds anyway
         t0 = time.perf_counter()
         ref = estimate_at(sp, PointTree(x), m, 50.0)
         t1 = time.perf_counter()
         e = estimate_in_tree(sp, dens_tree, m, 50.0,
-                             radius_guess=None if reach is None else 1.1 * reach)
+                             radius_guess=None if reach is None else 1.1 * reach,
+                             start_level=level)
         t2 = time.perf_counter()
         own = estimate_in_tree(sp, sph_tree.build(x, None), m, 50.0,
-                               radius_guess=None if reach is None else 1.1 * reach)
+                               radius_guess=None if reach is None else 1.1 * reach,
+                               start_level=level)
         t3 = time.perf_counter()
-        reach = e.reach
+        reach, level = e.reach, e.level
         if it > 0:                                 # the first calls compile
             t["kdtree"] += t1 - t0
             t["density_tree"] += t2 - t1

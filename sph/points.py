@@ -61,6 +61,7 @@ class PointEstimate:
     r: np.ndarray
     capped: np.ndarray = None
     reach: np.ndarray = None      # distance of the last candidate each solution used
+    level: np.ndarray = None      # candidates used: k_0 2^level (see _estimate)
 
     @property
     def counts(self) -> np.ndarray:
@@ -130,9 +131,17 @@ def estimate_at(points, tree: PointTree, masses, n_neighbours: float = 50.0,
                      nearest)
 
 
-def _estimate(points, x, box, masses, n_neighbours, m_ref, tol, max_iter, nearest):
+def _estimate(points, x, box, masses, n_neighbours, m_ref, tol, max_iter, nearest,
+              start=None):
     """The estimate of ``estimate_at`` from ``nearest(todo, k)``, the k nearest particles of
-    the points ``todo`` as sorted (distances, indices), each (len(todo), k)."""
+    the points ``todo`` as sorted (distances, indices), each (len(todo), k).
+
+    Candidate numbers go k_0, 2 k_0, 4 k_0, ... (level 0, 1, 2, ...) and each point takes
+    the solution at the lowest level whose candidates hold its root. ``start`` (P,) are
+    levels to try first (e.g. those of the last call, ``PointEstimate.level``): a point
+    solved there is tried again on prefixes of the same candidates at the levels below
+    until one fails, so the result is the one from level 0 up, bit for bit, whatever the
+    start (only the searches are saved)."""
     n, ndim = x.shape
     m = validate.as_masses(masses, n)
     if m_ref is None:
@@ -142,36 +151,72 @@ def _estimate(points, x, box, masses, n_neighbours, m_ref, tol, max_iter, neares
     P = points.shape[0]
     h, rho, drho, reach = np.zeros(P), np.zeros(P), np.zeros(P), np.zeros(P)
     owners, rows, dists = [], [], []
-    todo = np.arange(P)
-    k = int(min(n, np.ceil(1.5 * n_neighbours * m_ref / m.min()) + 8))
+    k0 = int(min(n, np.ceil(1.5 * n_neighbours * m_ref / m.min()) + 8))
+    top = 0                                   # the level whose k reaches n
+    while min(n, k0 << top) < n:
+        top += 1
     cvol, Mr = volume_constant(ndim), n_neighbours * m_ref
     h_max = np.inf if box is None else 0.25 * box.min() * (1 - 1e-9)
     capped = np.zeros(P, dtype=bool)
-    while todo.size:
-        d, j = nearest(todo, k)
-        hs, rs, ds = np.zeros(todo.size), np.zeros(todo.size), np.zeros(todo.size)
-        ok = np.zeros(todo.size, dtype=np.bool_)
-        _solve_points(np.ascontiguousarray(d), np.ascontiguousarray(m[j]), k, ndim, cvol, Mr,
-                      tol, max_iter, hs, rs, ds, ok)
+    level = (np.zeros(P, np.int64) if start is None else
+             np.clip(np.asarray(start, dtype=np.int64), 0, top))
+    failed = np.full(P, -1, np.int64)          # highest level known to fail
+
+    def solve(d, j):
+        kk = d.shape[1]
+        hs, rs, ds = np.zeros(d.shape[0]), np.zeros(d.shape[0]), np.zeros(d.shape[0])
+        ok = np.zeros(d.shape[0], dtype=np.bool_)
+        _solve_points(np.ascontiguousarray(d), np.ascontiguousarray(m[j]), kk, ndim, cvol,
+                      Mr, tol, max_iter, hs, rs, ds, ok)
         # beyond the cap (solved, or all candidates inside the capped support): take h_max
         cap = (ok & (hs > h_max)) | (~ok & (d[:, -1] >= SUPPORT * h_max))
-        if cap.any():
-            capped[todo[cap]] = True
-            hs[cap] = h_max
-            ok |= cap
-        done = todo[ok]
-        h[done], rho[done], drho[done] = hs[ok], rs[ok], ds[ok]
-        reach[done] = d[ok, -1]
-        inside = d[ok] < SUPPORT * hs[ok][:, None]
-        a, b = np.nonzero(inside)                 # row-major: nearest first within a row
-        owners.append(done[a])
-        rows.append(j[ok][a, b])
-        dists.append(d[ok][a, b])
-        todo = todo[~ok]
-        if todo.size and k >= n:
-            raise ValueError(f"{n} particles cannot give {n_neighbours} neighbours of mass "
-                             f"{m_ref:.4g} to points {validate.indices_text(todo)}")
-        k = min(n, 2 * k)
+        hs[cap] = h_max
+        return ok | cap, cap, hs, rs, ds
+
+    solved = np.zeros(P, dtype=bool)
+    todo = np.arange(P)
+    while todo.size:
+        for L in np.unique(level[todo]):
+            q = todo[level[todo] == L]
+            k = min(n, k0 << int(L))
+            d, j = nearest(q, k)
+            ok, cap, hs, rs, ds = solve(d, j)
+            lv = np.full(q.size, int(L))
+            # solved: walk down on prefixes while the level below is not known to fail
+            down = ok & (lv > 0) & (failed[q] < lv - 1)
+            while down.any():
+                r = np.flatnonzero(down)
+                kd = min(n, k0 << int(lv[r[0]] - 1))
+                same = lv[r] == lv[r[0]]
+                r = r[same]
+                ok2, cap2, hs2, rs2, ds2 = solve(d[r, :kd], j[r, :kd])
+                good = r[ok2]
+                lv[good] -= 1
+                cap[good], hs[good], rs[good], ds[good] = (cap2[ok2], hs2[ok2], rs2[ok2],
+                                                           ds2[ok2])
+                failed[q[r[~ok2]]] = lv[r[~ok2]] - 1
+                down[r[~ok2]] = False
+                down[good] = (lv[good] > 0) & (failed[q[good]] < lv[good] - 1)
+            done = q[ok]
+            kd = np.minimum(n, k0 << lv[ok])
+            h[done], rho[done], drho[done] = hs[ok], rs[ok], ds[ok]
+            capped[done] = cap[ok]
+            dd, jj = d[ok], j[ok]
+            reach[done] = dd[np.arange(done.size), kd - 1]
+            inside = (dd < SUPPORT * hs[ok][:, None]) & (np.arange(k)[None, :] < kd[:, None])
+            a, b = np.nonzero(inside)             # row-major: nearest first within a row
+            owners.append(done[a])
+            rows.append(jj[a, b])
+            dists.append(dd[a, b])
+            level[done] = lv[ok]
+            failed[q[~ok]] = L
+            level[q[~ok]] = L + 1
+            if (~ok).any() and k >= n:
+                bad = q[~ok]
+                raise ValueError(f"{n} particles cannot give {n_neighbours} neighbours of mass "
+                                 f"{m_ref:.4g} to points {validate.indices_text(bad)}")
+            solved[done] = True
+        todo = np.flatnonzero(~solved)
     owner = np.concatenate(owners) if owners else np.zeros(0, np.int64)
     order = np.argsort(owner, kind="stable")
     owner = owner[order]
@@ -190,7 +235,7 @@ def _estimate(points, x, box, masses, n_neighbours, m_ref, tol, max_iter, neares
                               minlength=P)[c]
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.where(capped, 1.0, 1.0 / (1.0 + h * drho / (ndim * rho)))
-    return PointEstimate(h, rho, drho, f, offsets, index, dx, r, capped, reach)
+    return PointEstimate(h, rho, drho, f, offsets, index, dx, r, capped, reach, level)
 
 
 @njit(cache=True)
@@ -227,15 +272,16 @@ def _start_radius(tree, xq, k):
 @njit(cache=True)
 def _nearest_in_tree(tree, points, radii, k, n_cap, out_d, out_j):
     """The k nearest particles of each point, sorted by distance with ties by index, from
-    a ball search (sph.tree.collect) of radius radii[q], doubled while it holds fewer than
-    k (up to n_cap, half the shortest periodic side); radii[q] is updated. Rows of a point
-    that cannot be served within n_cap get NaN distances."""
+    a ball search (sph.tree.collect) of radius radii[q], widened while it holds fewer than
+    k (by the count it lacks, up to n_cap, half the shortest periodic side); radii[q] is
+    updated. Rows of a point that cannot be served within n_cap get NaN distances."""
     stack = np.empty(_tree._STACK, dtype=np.int64)
     cap = 8 * k
     rows = np.empty(cap, np.int64)
     d2 = np.empty(cap)
     dummy = np.zeros(1)
     n = tree.pos.shape[0]
+    ndim = points.shape[1]
     for q in range(points.shape[0]):
         R = radii[q]
         while True:
@@ -246,20 +292,25 @@ def _nearest_in_tree(tree, points, radii, k, n_cap, out_d, out_j):
                 continue
             if cnt >= k or cnt >= n or R >= n_cap:
                 break
-            R = min(2.0 * R, n_cap)
+            grow = 2.0 if cnt == 0 else 1.1 * (k / cnt) ** (1.0 / ndim)
+            R = min(R * max(grow, 1.05), n_cap)
         radii[q] = R
         if cnt < k:
             out_d[q, :] = np.nan
             continue
-        orig = tree.row_orig[rows[:cnt]]
         dd = d2[:cnt]
-        order = np.argsort(dd)
-        sd, so = dd[order], orig[order]
+        # the k smallest (and any equal to the k-th), then sorted by distance and index
+        kth = np.partition(dd.copy(), k - 1)[k - 1]
+        sel = np.flatnonzero(dd <= kth)
+        sd = dd[sel]
+        so = tree.row_orig[rows[sel]]
+        order = np.argsort(sd)
+        sd, so = sd[order], so[order]
         # equal distances (lattices) in index order: the order never depends on the radius
         a = 0
         while a < k:
             e = a + 1
-            while e < cnt and sd[e] == sd[a]:
+            while e < sd.size and sd[e] == sd[a]:
                 e += 1
             if e - a > 1:
                 so[a:e] = np.sort(so[a:e])
@@ -271,7 +322,7 @@ def _nearest_in_tree(tree, points, radii, k, n_cap, out_d, out_j):
 
 def estimate_in_tree(points, tree, masses, n_neighbours: float = 50.0,
                      m_ref: float | None = None, tol: float = 1e-13, max_iter: int = 100,
-                     radius_guess=None, positions=None) -> PointEstimate:
+                     radius_guess=None, positions=None, start_level=None) -> PointEstimate:
     """``estimate_at`` from an sph.tree.Tree of the particles (the one the SPH density was
     computed on: ``sph.estimate(...).tree``), so a caller that has it builds no tree of
     its own. The k nearest particles come from ball searches, sorted by distance with ties
@@ -279,7 +330,9 @@ def estimate_in_tree(points, tree, masses, n_neighbours: float = 50.0,
     radius per point, e.g. the last call's ``PointEstimate.reach``; default from the
     tree's nodes), only the cost. Agrees with estimate_at to round-off (the distances are
     computed as sph.tree does). ``masses`` in the caller's order (tree.row_orig);
-    ``positions``, the same (the tree's, un-permuted, by default), saves that copy."""
+    ``positions``, the same (the tree's, un-permuted, by default), saves that copy;
+    ``start_level`` (P,), the candidate levels to try first (the last call's
+    ``PointEstimate.level``; see _estimate), does not change the result either."""
     box = None if not np.isfinite(tree.box).all() else np.asarray(tree.box, dtype=np.float64)
     pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
     ndim = tree.pos.shape[1]
@@ -315,4 +368,5 @@ def estimate_in_tree(points, tree, masses, n_neighbours: float = 50.0,
             d[lost], j[lost] = dl.reshape(-1, k), jl.reshape(-1, k)
         return d, j
 
-    return _estimate(pts, x, box, masses, n_neighbours, m_ref, tol, max_iter, nearest)
+    return _estimate(pts, x, box, masses, n_neighbours, m_ref, tol, max_iter, nearest,
+                     start=start_level)

@@ -32,7 +32,8 @@ def test_point_estimate_in_the_density_tree_is_estimate_at(box):
     """sph.points.estimate_in_tree, in the tree sph.estimate built for the particles' own
     densities, gives estimate_at's neighbours and densities (points in the bulk, in a void
     that needs a second, larger search and at the seam), whatever the first search radius:
-    none, 1e-6 of the spacing, the whole box: bit for bit the same numbers."""
+    none, 1e-8, the whole box, and whatever candidate level it starts at: bit for bit the
+    same numbers."""
     rng = np.random.default_rng(4)
     n = 4000
     x = rng.random((n, 3)) if box else rng.normal(size=(n, 3))
@@ -43,8 +44,9 @@ def test_point_estimate_in_the_density_tree_is_estimate_at(box):
                      [[0.5, 0.5, 0.5]], [[0.999, 0.001, 0.5]] if box else [[3.0, 0, 0]]])
     tree = sph.estimate(x, m, 50, box=box).tree
     ref = estimate_at(pts, PointTree(x, box), m, 50)
-    runs = [estimate_in_tree(pts, tree, m, 50, radius_guess=g)
-            for g in (None, np.full(len(pts), 1e-8), np.full(len(pts), 10.0))]
+    runs = [estimate_in_tree(pts, tree, m, 50, radius_guess=g, start_level=lv)
+            for g, lv in ((None, None), (np.full(len(pts), 1e-8), np.full(len(pts), 3)),
+                          (np.full(len(pts), 10.0), np.arange(len(pts)) % 3))]
     e = runs[0]
     assert np.array_equal(e.offsets, ref.offsets) and np.array_equal(e.index, ref.index)
     assert np.abs(e.rho / ref.rho - 1).max() < 1e-14
@@ -53,8 +55,9 @@ def test_point_estimate_in_the_density_tree_is_estimate_at(box):
     far = 20 if box else 21                    # the void's centre, the open set's outskirt
     assert e.reach[far] > 1.3 * e.reach[:20].max()
     for o in runs[1:]:
-        for a in ("h", "rho", "f", "dx", "r", "index", "reach"):
+        for a in ("h", "rho", "f", "dx", "r", "index", "reach", "level"):
             assert np.array_equal(getattr(e, a), getattr(o, a))
+    assert e.level[far] >= (1 if box else 0)   # the void needs more than k_0 candidates
 
 
 def test_point_estimate_in_tree_orders_ties_by_index():

@@ -133,6 +133,7 @@ class Feedback(Effect):
         self.injected = getattr(self, "injected", 0.0)
         self._cache = None
         self._reach_ids, self._reach = np.zeros(0, np.int64), np.zeros(0)
+        self._level = np.zeros(0, np.int64)
         stars = np.flatnonzero(p.kind == STAR)
         # stars born before the run's start (an initial old population) have given what they
         # released by then: it is not given again at the first step
@@ -196,26 +197,33 @@ class Feedback(Effect):
                 tree = sph_tree.build(np.ascontiguousarray(p.pos[:ng]), sim.box)
                 self._cache = (key, memo, tree)
             ids = p.ids[s]
+            radius, level = self._guess(ids)
             est = estimate_in_tree(p.pos[s], tree, p.mass[:ng], self.n_nb,
-                                   radius_guess=self._guess(ids), positions=p.pos[:ng])
-            self._remember(ids, est.reach)
+                                   radius_guess=radius, positions=p.pos[:ng],
+                                   start_level=level)
+            self._remember(ids, est.reach, est.level)
             memo[k] = est
         return memo[k]
 
     def _guess(self, ids):
-        """First search radii: 1.1 times each star's last reach (NaN: none yet)."""
+        """Where the search starts: 1.1 times each star's last reach (NaN: none yet) and its
+        last candidate level (0: none)."""
         if getattr(self, "_reach_ids", np.zeros(0)).size == 0:
-            return None
+            return None, None
         i = np.minimum(np.searchsorted(self._reach_ids, ids), self._reach_ids.size - 1)
-        return np.where(self._reach_ids[i] == ids, 1.1 * self._reach[i], np.nan)
+        hit = self._reach_ids[i] == ids
+        return (np.where(hit, 1.1 * self._reach[i], np.nan),
+                np.where(hit, self._level[i], 0))
 
-    def _remember(self, ids, reach):
+    def _remember(self, ids, reach, level):
         if not hasattr(self, "_reach_ids"):
             self._reach_ids, self._reach = np.zeros(0, np.int64), np.zeros(0)
+            self._level = np.zeros(0, np.int64)
         k = np.concatenate([ids, self._reach_ids])
         v = np.concatenate([reach, self._reach])
+        lv = np.concatenate([level, self._level])
         self._reach_ids, first = np.unique(k, return_index=True)     # the newest first
-        self._reach = v[first]
+        self._reach, self._level = v[first], lv[first]
 
     def _live(self, sim) -> np.ndarray:
         """Stars with a live pressure particle."""
