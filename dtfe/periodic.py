@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import backends
+from . import arrays, backends
 from .geometry import coincident_vertices, simplex_geometry
 from .topology import match_faces, polytope_labels, polytope_vertex_shares
 
@@ -151,7 +151,7 @@ class _ImageSet:
     def add(self, orig, code):
         """Add images (original, shift code) not yet present; returns how many were new."""
         key = np.asarray(orig, dtype=np.int64) * self.ncode + code
-        new = np.unique(key[self.slot[key] < 0])
+        new = arrays.unique(key[self.slot[key] < 0])
         if new.size:
             o, c = new // self.ncode, new % self.ncode
             self.slot[new] = self.orig.size + np.arange(new.size)
@@ -369,7 +369,7 @@ def _repair(x, box, tree, imgs, pts, S, nbr, geom, touches, dirty, seed_o, seed_
     max_steps = 1024
     clean_hash = None
     ring = nbr[dirty].ravel() if USE_RING else np.empty(0, dtype=np.int64)
-    region = np.unique(np.concatenate([S[dirty].ravel(), S[ring[ring >= 0]].ravel(),
+    region = arrays.unique(np.concatenate([S[dirty].ravel(), S[ring[ring >= 0]].ravel(),
                                        np.arange(nbefore, imgs.orig.size)]))
     accepted, acc_vol, acc_cen, acc_r2 = [], [], [], []
     closed = False
@@ -427,7 +427,7 @@ def _repair(x, box, tree, imgs, pts, S, nbr, geom, touches, dirty, seed_o, seed_
         # the particles and images their spheres asked for
         bad = cand[fix]
         lnb = local.neighbors[bad].ravel()
-        region = np.unique(np.concatenate([LS[bad].ravel(), LS[lnb[lnb >= 0]].ravel(),
+        region = arrays.unique(np.concatenate([LS[bad].ravel(), LS[lnb[lnb >= 0]].ravel(),
                                            imgs.index_of(fo[have], fc[have]),
                                            np.arange(nimg, imgs.orig.size)]))
     stats["repair_added"] = int(imgs.orig.size - nbefore)

@@ -15,6 +15,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from . import arrays
 from .geometry import cospherical_pairs, simplex_geometry
 
 COSPHERICAL_RTOL = 5e-11   # |d - R| in units of the simplex's longest edge
@@ -68,7 +69,7 @@ def polytope_labels(points, S, nbr, cen=None, r2=None, flat=None, atol=0.0):
     first = np.full(lab.max() + 1, M, dtype=np.int64)
     np.minimum.at(first, lab, np.arange(M))
     labels = first[lab]
-    return labels, int(np.unique(pairs).size)
+    return labels, int(arrays.unique(pairs).size)
 
 
 def polytope_vertex_shares(S, vol, labels):
@@ -87,7 +88,7 @@ def polytope_vertex_shares(S, vol, labels):
     multi = ~single
     lab = labels[multi]
     vp = np.bincount(lab, weights=vol[multi], minlength=M)
-    key = np.unique(np.repeat(lab, D1) * (S.max() + 1) + S[multi].ravel())
+    key = arrays.unique(np.repeat(lab, D1) * (S.max() + 1) + S[multi].ravel())
     plab, pv = key // (S.max() + 1), key % (S.max() + 1)
     k = np.bincount(plab, minlength=M)
     share = D1 * vp[plab] / k[plab]

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dtfe import arrays
+
 GAS, STAR, PRESSURE, DARK = 0, 1, 2, 3
 KIND_NAMES = {GAS: "gas", STAR: "star", PRESSURE: "pressure particle", DARK: "dark matter"}
 #: GADGET/SWIFT particle type of each kind; also the order of the kinds in a simulation's
@@ -86,7 +88,7 @@ class Particles:
         if bad.any():
             raise ValueError(f"gas particles {_bad(bad)} have zero, negative or non-finite "
                              "entropy A = P/rho^gamma; set a positive temperature or pressure")
-        if len(np.unique(self.ids)) != self.n:
+        if not arrays.all_distinct(self.ids):
             raise ValueError("particle ids are not unique")
         for name, arr in self.fields.items():
             if len(arr) != self.n:

@@ -47,6 +47,8 @@ import time
 
 import numpy as np
 
+from dtfe import arrays
+
 from .effects.base import Effect
 from .blocks import BlockTimeline
 from .estimators import DensityResult, PairSet, get_estimator
@@ -435,7 +437,7 @@ class Simulation:
         star_mass = np.broadcast_to(np.asarray(star_mass, dtype=np.float64), parent.shape)
         if parent.size == 0:
             return np.zeros(0, np.int64), 0.0
-        if parent.min() < 0 or parent.max() >= ng or np.unique(parent).size != parent.size:
+        if parent.min() < 0 or parent.max() >= ng or not arrays.all_distinct(parent):
             raise ValueError("convert_gas needs distinct gas particle indices")
         if not ((star_mass > 0) & (star_mass <= p.mass[parent] * (1 + 1e-12))).all():
             raise ValueError("convert_gas: star masses must be in (0, parent mass]")

@@ -358,3 +358,19 @@ def test_too_sparse_periodic_set_is_refused():
     x = np.array([[0.1, 0.1, 0.1], [0.6, 0.2, 0.3], [0.3, 0.7, 0.2], [0.2, 0.3, 0.8]])
     with pytest.raises(ValueError, match="too few particles"):
         dtfe.density(x, np.ones(4), box=1.0)
+
+
+def test_sorted_unique_helpers_are_numpys_unique():
+    """dtfe.arrays (sort-based, for numpy 2.4's slow hash path) returns np.unique's values,
+    inverse and first occurrences, and all_distinct its size test, on repeats and on none."""
+    from dtfe import arrays
+    rng = np.random.default_rng(3)
+    for a in (rng.integers(0, 50, 400), rng.permutation(300), np.zeros(0, np.int64),
+              np.array([7, 7, 7])):
+        v, first = np.unique(a, return_index=True)
+        assert np.array_equal(arrays.unique(a), v)
+        u, inv = arrays.unique_inverse(a)
+        assert np.array_equal(u, v) and np.array_equal(u[inv], a)
+        u, f = arrays.unique_first(a)
+        assert np.array_equal(u, v) and np.array_equal(f, first)
+        assert arrays.all_distinct(a) == (v.size == a.size)

@@ -49,6 +49,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from dtfe import arrays
+
 from sph import tree as sph_tree
 from sph.points import estimate_in_tree
 
@@ -222,7 +224,7 @@ class Feedback(Effect):
         k = np.concatenate([ids, self._reach_ids])
         v = np.concatenate([reach, self._reach])
         lv = np.concatenate([level, self._level])
-        self._reach_ids, first = np.unique(k, return_index=True)     # the newest first
+        self._reach_ids, first = arrays.unique_first(k)               # the newest first
         self._reach, self._level = v[first], lv[first]
 
     def _live(self, sim) -> np.ndarray:
@@ -326,7 +328,7 @@ class Feedback(Effect):
         A = sim.particles.fields["PPEntropy"][s]
         c_pp = FB.pp_sound_speed(A, est, self.gamma)
         nb = est.index
-        g, inv = np.unique(nb, return_inverse=True)      # work on the neighbours only
+        g, inv = arrays.unique_inverse(nb)               # work on the neighbours only
         dt = np.full(g.size, np.inf)
         np.minimum.at(dt, inv, self._courant(sim, nb, self._sound(sim, nb) +
                                              np.repeat(c_pp, est.counts)))
@@ -379,7 +381,7 @@ class Feedback(Effect):
             a = a + corr
             power += (m * (corr * v[est.index]).sum(axis=1) * dt_e).sum()
         self.injected += float(power)
-        g, inv = np.unique(est.index, return_inverse=True)
+        g, inv = arrays.unique_inverse(est.index)
         out = np.zeros_like(p.pos)
         for c in range(p.ndim):
             out[g, c] = np.bincount(inv, weights=a[:, c], minlength=g.size)
