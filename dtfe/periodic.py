@@ -272,8 +272,8 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -
         stats["dirty"] = stats.get("dirty", 0) + int(dirty.size)
         t0 = time.perf_counter()
         try:
-            repaired = _repair(x, box, tree, imgs, pts, S, nbr, (vol, cen, r2, flat), touches, dirty,
-                               j1[asks], code[asks], backend, max_rounds, stats)
+            repaired = _repair(x, box, tree, imgs, pts, S, nbr, (vol, cen, r2, flat), touches,
+                               dirty, j1[asks], code[asks], backend, max_rounds, stats)
         except _NotClosed:
             repaired = None
         stats["time_repair"] = stats.get("time_repair", 0.0) + time.perf_counter() - t0

@@ -499,7 +499,7 @@ class Simulation:
                 self.dens.f[aff] = fg
             self._t_rho[aff] = self.t
             # the re-solve built a tree of the new gas at these positions (SPH): keep it
-            self.dens.tree = getattr(self.estimator, "last_tree", None)
+            self.dens.tree = self.estimator.last_tree
         b = self.blocks
         if b is not None:
             b.level, b.ti_begin, b.ti_end = b.level[src], b.ti_begin[src], b.ti_end[src]

@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-from dtfe import validate
+from dtfe import arrays, validate
 
 from . import tree as _tree
 from .kernel import SUPPORT, W, dW_dh
@@ -66,6 +66,13 @@ class PointEstimate:
     @property
     def counts(self) -> np.ndarray:
         return np.diff(self.offsets)
+
+    def neighbour_set(self):
+        """(the distinct particles in the rows, each entry's position among them), computed
+        once per estimate (its users call it at every force and step evaluation)."""
+        if getattr(self, "_set", None) is None:
+            self._set = arrays.unique_inverse(self.index)
+        return self._set
 
     def owners(self) -> np.ndarray:
         """The point of each listed neighbour (the row index, repeated)."""

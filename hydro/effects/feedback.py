@@ -210,7 +210,7 @@ class Feedback(Effect):
     def _guess(self, ids):
         """Where the search starts: 1.1 times each star's last reach (NaN: none yet) and its
         last candidate level (0: none)."""
-        if getattr(self, "_reach_ids", np.zeros(0)).size == 0:
+        if self._reach_ids.size == 0:
             return None, None
         i = np.minimum(np.searchsorted(self._reach_ids, ids), self._reach_ids.size - 1)
         hit = self._reach_ids[i] == ids
@@ -218,9 +218,6 @@ class Feedback(Effect):
                 np.where(hit, self._level[i], 0))
 
     def _remember(self, ids, reach, level):
-        if not hasattr(self, "_reach_ids"):
-            self._reach_ids, self._reach = np.zeros(0, np.int64), np.zeros(0)
-            self._level = np.zeros(0, np.int64)
         k = np.concatenate([ids, self._reach_ids])
         v = np.concatenate([reach, self._reach])
         lv = np.concatenate([level, self._level])
@@ -328,7 +325,7 @@ class Feedback(Effect):
         A = sim.particles.fields["PPEntropy"][s]
         c_pp = FB.pp_sound_speed(A, est, self.gamma)
         nb = est.index
-        g, inv = arrays.unique_inverse(nb)               # work on the neighbours only
+        g, inv = est.neighbour_set()                     # work on the neighbours only
         dt = np.full(g.size, np.inf)
         np.minimum.at(dt, inv, self._courant(sim, nb, self._sound(sim, nb) +
                                              np.repeat(c_pp, est.counts)))
@@ -381,7 +378,7 @@ class Feedback(Effect):
             a = a + corr
             power += (m * (corr * v[est.index]).sum(axis=1) * dt_e).sum()
         self.injected += float(power)
-        g, inv = arrays.unique_inverse(est.index)
+        g, inv = est.neighbour_set()
         out = np.zeros_like(p.pos)
         for c in range(p.ndim):
             out[g, c] = np.bincount(inv, weights=a[:, c], minlength=g.size)

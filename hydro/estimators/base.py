@@ -62,12 +62,16 @@ class Estimator(ABC):
     def compute(self, pos, mass, box) -> DensityResult:
         """Density, Jacobian, viscosity pairs and resolution lengths for these particles."""
 
+    #: the neighbour tree (DensityResult.tree) of the last ``densities_at`` call, or None
+    last_tree = None
+
     def densities_at(self, pos, mass, box, idx, dens, mass_before):
         """(rho, h, f) of the gas particles ``idx`` after their masses (or their neighbours')
         changed from ``mass_before`` to ``mass`` at fixed positions (star formation), and the
         estimator's kept state updated to match; ``dens`` holds the densities before. The
-        default computes everything anew."""
+        default computes everything anew. Sets ``last_tree``."""
         d = self.compute(pos, mass, box)
+        self.last_tree = d.tree
         return d.rho[idx], d.h[idx], None if d.f is None else d.f[idx]
 
     def reindex(self, src):

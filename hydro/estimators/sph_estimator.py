@@ -190,8 +190,7 @@ class SPHEstimator(Estimator):
     def densities_at(self, pos, mass, box, idx, dens, mass_before):
         """The active-subset solve (sph.estimate's ``active``) of the particles idx: h,
         rho and f re-solved with the new masses, the others' kept values untouched; the
-        tree of that solve is kept as ``last_tree`` (None after a full computation)."""
-        self.last_tree = None
+        tree of that solve is kept as ``last_tree``."""
         if self._rho is None or self._h_prev is None or len(self._rho) != len(pos):
             return super().densities_at(pos, mass, box, idx, dens, mass_before)
         est = sph.estimate(pos, mass, n_neighbours=self.n_neighbours, box=box,
@@ -199,7 +198,7 @@ class SPHEstimator(Estimator):
                            active=idx, mass_form=self.mass_form)
         self._h_prev = est.h
         self._rho[idx], self._f[idx] = est.rho[idx], est.f[idx]
-        self.last_tree = est.tree        # the new gas's tree, for the DensityResult's users
+        self.last_tree = est.tree
         return est.rho[idx], est.h[idx], est.f[idx]
 
     def reindex(self, src):
