@@ -116,39 +116,46 @@ def volume_gradients(P, S, flat_sign):
     """
     M, D1 = S.shape
     D = D1 - 1
-    G = np.zeros((M, D1, D))
+    G = np.empty((M, D1, D))
     for q in prange(M):
-        p0 = P[S[q, 0]]
+        i0 = S[q, 0]
         if D == 3:
-            a = P[S[q, 1]] - p0
-            b = P[S[q, 2]] - p0
-            c = P[S[q, 3]] - p0
-            bc = _cross(b, c)
-            ca = _cross(c, a)
-            ab = _cross(a, b)
-            det = a[0] * bc[0] + a[1] * bc[1] + a[2] * bc[2]
-            lmax = max(a @ a, b @ b, c @ c, (b - a) @ (b - a), (c - a) @ (c - a), (c - b) @ (c - b))
+            i1, i2, i3 = S[q, 1], S[q, 2], S[q, 3]
+            ax, ay, az = P[i1, 0] - P[i0, 0], P[i1, 1] - P[i0, 1], P[i1, 2] - P[i0, 2]
+            bx, by, bz = P[i2, 0] - P[i0, 0], P[i2, 1] - P[i0, 1], P[i2, 2] - P[i0, 2]
+            cx, cy, cz = P[i3, 0] - P[i0, 0], P[i3, 1] - P[i0, 1], P[i3, 2] - P[i0, 2]
+            bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
+            cax, cay, caz = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax
+            abx, aby, abz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+            det = ax * bcx + ay * bcy + az * bcz
+            lmax = max(ax * ax + ay * ay + az * az, bx * bx + by * by + bz * bz,
+                       cx * cx + cy * cy + cz * cz,
+                       (bx - ax) ** 2 + (by - ay) ** 2 + (bz - az) ** 2,
+                       (cx - ax) ** 2 + (cy - ay) ** 2 + (cz - az) ** 2,
+                       (cx - bx) ** 2 + (cy - by) ** 2 + (cz - bz) ** 2)
             if abs(det) <= FLAT_TOL * lmax ** 1.5:
                 sgn = flat_sign[q] / 6.0
             else:
                 sgn = 1.0 / 6.0 if det > 0 else -1.0 / 6.0
+            G[q, 1, 0], G[q, 1, 1], G[q, 1, 2] = sgn * bcx, sgn * bcy, sgn * bcz
+            G[q, 2, 0], G[q, 2, 1], G[q, 2, 2] = sgn * cax, sgn * cay, sgn * caz
+            G[q, 3, 0], G[q, 3, 1], G[q, 3, 2] = sgn * abx, sgn * aby, sgn * abz
             for k in range(3):
-                G[q, 1, k] = sgn * bc[k]
-                G[q, 2, k] = sgn * ca[k]
-                G[q, 3, k] = sgn * ab[k]
                 G[q, 0, k] = -(G[q, 1, k] + G[q, 2, k] + G[q, 3, k])
         else:
-            a = P[S[q, 1]] - p0
-            b = P[S[q, 2]] - p0
-            det = a[0] * b[1] - a[1] * b[0]
-            if abs(det) <= FLAT_TOL * max(a @ a, b @ b, (a - b) @ (a - b)):
+            i1, i2 = S[q, 1], S[q, 2]
+            ax, ay = P[i1, 0] - P[i0, 0], P[i1, 1] - P[i0, 1]
+            bx, by = P[i2, 0] - P[i0, 0], P[i2, 1] - P[i0, 1]
+            det = ax * by - ay * bx
+            if abs(det) <= FLAT_TOL * max(ax * ax + ay * ay, bx * bx + by * by,
+                                          (ax - bx) ** 2 + (ay - by) ** 2):
                 sgn = flat_sign[q] / 2.0
             else:
                 sgn = 0.5 if det > 0 else -0.5
-            G[q, 1, 0] = sgn * b[1]
-            G[q, 1, 1] = -sgn * b[0]
-            G[q, 2, 0] = -sgn * a[1]
-            G[q, 2, 1] = sgn * a[0]
+            G[q, 1, 0] = sgn * by
+            G[q, 1, 1] = -sgn * bx
+            G[q, 2, 0] = -sgn * ay
+            G[q, 2, 1] = sgn * ax
             G[q, 0, 0] = -(G[q, 1, 0] + G[q, 2, 0])
             G[q, 0, 1] = -(G[q, 1, 1] + G[q, 2, 1])
     return G

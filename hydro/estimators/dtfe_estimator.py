@@ -67,9 +67,12 @@ def _count_sort(keys, nkeys):
 def _rows(inc_ptr, inc_s, inc_w, S, origin, G, coef, fill, nchunk, ptr_out, col_out, vec_out):
     """Assemble each row j: d rho_j/dx_col = coef_j sum_{(T, w) in row j} w dV_T/dx_col.
 
-    With fill False only count the distinct columns per row (into ptr_out[j + 1]). The rows
-    are split into ``nchunk`` blocks, each with its own column marks (the row that last saw
-    a column, and its slot there), so finding a column's slot is O(1).
+    With fill False only count the distinct columns per row (into ptr_out[j + 1]). With fill
+    True write the rows at the offsets ptr_out; a row whose count differs from its slot
+    ptr_out[j + 1] - ptr_out[j] is not written, and the number of such rows is returned (the
+    caller then counts exactly and fills again). The rows are split into ``nchunk`` blocks,
+    each with its own column marks (the row that last saw a column, and its slot there), so
+    finding a column's slot is O(1).
     """
     n = inc_ptr.size - 1
     D1 = S.shape[1]
@@ -77,6 +80,7 @@ def _rows(inc_ptr, inc_s, inc_w, S, origin, G, coef, fill, nchunk, ptr_out, col_
     ncol = 0
     for v in range(origin.size):
         ncol = max(ncol, origin[v] + 1)
+    bad = np.zeros(nchunk, dtype=np.int64)
     for c in prange(nchunk):
         j0 = c * n // nchunk
         j1 = (c + 1) * n // nchunk
@@ -108,12 +112,15 @@ def _rows(inc_ptr, inc_s, inc_w, S, origin, G, coef, fill, nchunk, ptr_out, col_
                             acc[t, d] += w * G[s, a, d]
             if not fill:
                 ptr_out[j + 1] = nc
+            elif nc != ptr_out[j + 1] - ptr_out[j]:
+                bad[c] += 1
             else:
                 base = ptr_out[j]
                 for t in range(nc):
                     col_out[base + t] = cols[t]
                     for d in range(D):
                         vec_out[base + t, d] = coef[j] * acc[t, d]
+    return bad.sum()
 
 
 @njit(cache=True)
@@ -202,16 +209,29 @@ def dtfe_jacobian(tess, rho, mass) -> Jacobian:
     inc_w = rows_w[order]
     G = tess.volume_gradients()
     coef = -rho**2 / (D1 * mass)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    dummy_c = np.empty(0, dtype=np.int64)
-    dummy_v = np.empty((0, D))
     nchunk = max(1, min(n, 4 * numba.get_num_threads()))
-    _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, False, nchunk, ptr, dummy_c, dummy_v)
-    ptr = np.cumsum(ptr)
-    col = np.empty(ptr[-1], dtype=np.int64)
-    vec = np.empty((ptr[-1], D))
-    _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, True, nchunk, ptr, col, vec)
-    return Jacobian(ptr, col, vec)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    if single.all():
+        # The star of a particle is a closed ball (the periodic ghosts complete it), so its
+        # link is a triangulated sphere: with F simplices around j it has F/2 + 2 vertices in
+        # 3D (Euler) and F in 2D, and row j has one column more (j itself). Rows where that
+        # fails (two link vertices images of one particle, in a box a few spacings wide) are
+        # reported by the fill and counted exactly.
+        F = np.diff(inc_ptr)
+        ptr[1:] = F // 2 + 3 if D == 3 else F + 1
+    else:
+        _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, False, nchunk, ptr,
+              np.empty(0, dtype=np.int64), np.empty((0, D)))
+    for attempt in range(2):
+        ptr = np.cumsum(ptr)
+        col = np.empty(ptr[-1], dtype=np.int64)
+        vec = np.empty((ptr[-1], D))
+        if _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, True, nchunk, ptr, col,
+                 vec) == 0:
+            return Jacobian(ptr, col, vec)
+        ptr = np.zeros(n + 1, dtype=np.int64)
+        _rows(inc_ptr, inc_s, inc_w, S, tess.origin, G, coef, False, nchunk, ptr, col, vec)
+    raise AssertionError("DTFE Jacobian rows: exact counts did not fill (bug)")
 
 
 class DTFEEstimator(Estimator):
