@@ -42,3 +42,31 @@ def test_dwarf_small_forms_stars_and_conserves():
     om2 = np.linalg.norm(halo.potential.acceleration(np.array([[d, 0.0, 0.0]]))) / d
     t = 10.0 * MYR / sim.units.time
     assert P < 2 * p.mass.sum() * om2 * d * t
+
+
+def test_dwarf_small_resumes_bit_for_bit(tmp_path):
+    """Block steps with gravity, star formation, PP feedback and the FUV field, whose trees
+    are kept between substeps and refreshed (hydro.effects.gravity, uv_field): stopped at a
+    synchronisation point and resumed, the run ends in the same state bit for bit. (dt_max
+    5 Myr and rebuild_fraction 1 so that the 1000 gas particles' few substeps refresh.)"""
+    from hydro.run import Runner
+    r = S.load("dwarf-small", ["ic.n=1000", "ic.n_star=1000", "ic.settle_time=0",
+                               "effects.star_formation.m_ref='1e9 Msun'",
+                               "effects.star_formation.f_sf=0.3", "run.t_end='15 Myr'",
+                               "run.dt_max='5 Myr'", "run.snapshot_every='15 Myr'",
+                               "effects.uv_field.rebuild_fraction=1"])
+    straight = Runner(r, out=tmp_path / "s", quiet=True)
+    straight.run()
+    first = Runner(r, out=tmp_path / "r", quiet=True)
+    first.run(max_steps=3)
+    assert first.sim.synchronised and 0 < first.sim.t < 0.5 * first.t_end
+    again = Runner(r, out=tmp_path / "r", resume=True, quiet=True)
+    again.run()
+    uv = next(x for x in again.sim.effects if x.name == "uv_field")
+    assert uv.refreshes > 0                             # the kept tree is in use
+    a, b = straight.sim.particles, again.sim.particles
+    assert (a.kind == STAR).sum() > 1050                # stars formed (measured 93)
+    for name in ("pos", "vel", "entropy", "mass", "ids"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    for f in ("G0", "PPEntropy", "BirthTime"):
+        assert np.array_equal(a.fields[f], b.fields[f], equal_nan=True), f

@@ -266,3 +266,31 @@ def test_supernova_energy_budget():
     assert steps == pytest.approx(FB.released(1.0, ages[-1], t_lag=3.0), rel=1e-13)
     with pytest.raises(ValueError, match="lag"):
         FB.released(1.0, 1.0, t_lag=30.0)
+
+
+def test_refreshed_star_tree_against_direct(disk_field):
+    """A StarTree refreshed after the stars moved and aged (hydro.effects.uv_field keeps it
+    between substeps) is as accurate as a new tree at the new positions and luminosities."""
+    s, g, L, _ = disk_field
+    rng = np.random.default_rng(5)
+    tree = stars.StarTree(s, L, 0.05)
+    # a drift of 0.2 (rotation of the disk by 0.2 rad and random steps of 0.02 kpc rms) and
+    # 1 Myr of ageing
+    c, sn = np.cos(0.2), np.sin(0.2)
+    s2 = s @ np.array([[c, sn, 0], [-sn, c, 0], [0, 0, 1]]) + rng.normal(0, 0.02, s.shape)
+    L2 = L * rng.uniform(0.5, 1.5, L.size)
+    ref = stars.fuv_field(g, s2, L2, 0.05, method="direct")
+    new = np.abs(stars.fuv_field(g, s2, L2, 0.05) / ref - 1)
+    ref_t = tree.refresh(s2, L2)
+    assert ref_t.tree.refreshes == 1
+    e = np.abs(ref_t.field(g) / ref - 1)
+    # measured (disk seeds 1-3): new tree median 6.2-6.6e-3 / p99 1.8-1.9e-2 at 272-279
+    # terms, refreshed 5.3-5.7e-3 / 1.4-1.5e-2 at 292-307 (its cells, grown by the drift,
+    # open more); the bounds of test_tree_against_direct
+    assert np.median(e) < 1.0e-2 and np.percentile(e, 99) < 2.7e-2
+    assert np.median(e) < 1.3 * np.median(new)
+    # a refresh that kept the old luminosities (off by factors 0.5-1.5): median 3.2-3.5e-2
+    stale = np.abs(stars.StarTree(s, L, 0.05).refresh(s2, L).field(g) / ref - 1)
+    assert np.median(stale) > 3 * np.median(e)
+    with pytest.raises(ValueError, match="refresh needs the tree's 2000 stars; got 3"):
+        tree.refresh(s2[:3], L2[:3])

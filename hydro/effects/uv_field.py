@@ -13,6 +13,14 @@ each particle starts its next step with the field of the stars at that time: the
 is at most the particle's own step, short against the Myr on which the stars age. It is kept
 in the gas field ``G0``, which the cooling effect uses in place of its constant G0.
 
+The stars' tree (hydro.stars.StarTree, the luminosities as masses) is kept between calls
+with the rules of the gravity effect's tree: built anew where all gas is active (each global
+step and each synchronisation point of block steps) and on the call after that (a resumed run
+builds there too, so it continues bit for bit), where the stars changed (star formation) and
+once the calls since the build have computed the field for more than ``rebuild_fraction`` of
+the gas; otherwise refreshed at the stars' drifted positions and present luminosities (about
+1/6 of a build; in the dwarf the build of the 1e5 stars' tree was half of this effect's time).
+
 Stars need a BirthTime (set by star_formation; initial conditions give their old stars
 ages). Units: code units (kpc, Msun, km/s) are converted to kpc, Msun and Myr.
 """
@@ -41,6 +49,12 @@ class UVField(Effect):
                                       "(Fi's optdepth; none in the seed)", optional=True),
         "G0_background": non_negative("float", 0.0, "uniform field added to the stars' "
                                       "[Habing]"),
+        "rebuild_fraction": Key("float", 0.5, "block steps: the stars' tree is rebuilt at "
+                                "every synchronisation point and the call after it, when stars "
+                                "form, and once the calls since its build have computed the "
+                                "field for more than this fraction of the gas (with repeats); "
+                                "otherwise refreshed at the stars' drifted positions and ages",
+                                lo=0.0, lo_open=True, hi=1.0),
     }
 
     @classmethod
@@ -56,7 +70,15 @@ class UVField(Effect):
         self.ssp = stars.ssp(self.params["Z"])
         sim.particles.add_field("BirthTime", np.nan)
         sim.particles.add_field("G0", self.params["G0_background"])
+        self._tree = None              # hydro.stars.StarTree, kept between calls
+        self._tree_ids = None          # the ids of the stars it holds
+        self._since_build = 0
+        self.builds = 0
+        self.refreshes = 0
         self._compute(sim, np.arange(sim.n_gas))
+
+    def reindex(self, sim, src):
+        self._tree = None              # the particles changed: the next call builds
 
     def luminosities(self, sim):
         """(star indices, L_FUV [erg/s]) of the star particles at time sim.t."""
@@ -86,11 +108,37 @@ class UVField(Effect):
             G0[g] = self.params["G0_background"]
             return
         to_kpc = sim.units.length / KPC
-        lam = self.params["absorption_length"]
-        G0[g] = self.params["G0_background"] + stars.fuv_field(
-            p.pos[g] * to_kpc, p.pos[s] * to_kpc, L, self.params["softening"] * to_kpc,
-            theta=self.params["theta"], method=self.params["method"],
-            absorption_length=None if lam is None else lam * to_kpc)
+        lam = None if self.params["absorption_length"] is None else \
+            self.params["absorption_length"] * to_kpc
+        eps = self.params["softening"] * to_kpc
+        if self.params["method"] == "direct":
+            field = stars.fuv_field(p.pos[g] * to_kpc, p.pos[s] * to_kpc, L, eps,
+                                    method="direct", absorption_length=lam)
+        else:
+            field = self._star_tree(sim, s, L, eps, g.size).field(
+                p.pos[g] * to_kpc, theta=self.params["theta"], absorption_length=lam)
+        G0[g] = self.params["G0_background"] + field
+
+    def _star_tree(self, sim, s, L, eps, n_targets):
+        """The stars' tree for this call (module docstring: when it is built anew)."""
+        from .. import stars
+        p = sim.particles
+        to_kpc = sim.units.length / KPC
+        ids = p.ids[s]
+        same = (self._tree is not None and self._tree_ids.size == ids.size
+                and np.array_equal(self._tree_ids, ids))
+        if (not same or n_targets >= sim.n_gas
+                or self._since_build + n_targets > self.params["rebuild_fraction"] * sim.n_gas):
+            self._tree = stars.StarTree(p.pos[s] * to_kpc, L, eps)
+            self._tree_ids = ids.copy()
+            # after an all-gas call the next one builds anew (a resumed run does)
+            self._since_build = np.inf if n_targets >= sim.n_gas else 0
+            self.builds += 1
+        else:
+            self._tree.refresh(p.pos[s] * to_kpc, L)
+            self._since_build += n_targets
+            self.refreshes += 1
+        return self._tree
 
     def events(self, sim):
         g = sim.active_gas

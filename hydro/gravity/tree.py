@@ -761,14 +761,15 @@ class Tree:
         self.group_start, self.group_end = _groups(start, end, nxt, leaf, self.group_size)
         self._rec = _records(M, com, q, emax, cen, side, side)
 
-    def refresh(self, pos, softening=None):
-        """New positions (and softenings, if given) for the same particles, keeping the
+    def refresh(self, pos, softening=None, mass=None):
+        """New positions (and softenings and masses, if given) for the same particles, keeping the
         topology: the Morton order (``order``, ``rank``), the nodes' ranges, ``next``,
         ``leaf`` and the groups. Recomputes every node's mass, centre of mass, quadrupole and
         largest softening, and makes its cell (``centre``, ``side``: the guards) the bounding
         cube of its particles at the new positions; the opening criteria take the length
         ``size`` = max(the node's octree side at the build, the bounding cube's side) (module
-        docstring). O(N + nodes); masses are unchanged. Returns self."""
+        docstring). O(N + nodes). ``mass``: new masses (the FUV field's stars, whose
+        luminosities are this tree's masses, age between substeps). Returns self."""
         x = _validate.positions(pos)
         if x.shape[0] != self.n:
             raise ValueError(f"refresh needs positions of the tree's {self.n} particles; got "
@@ -778,6 +779,8 @@ class Tree:
         self.x, self.y, self.z = _gather(x, o)
         if softening is not None:
             self.eps = np.ascontiguousarray(_validate.softenings(softening, self.n)[o])
+        if mass is not None:
+            self.m = np.ascontiguousarray(_validate.masses(mass, self.n)[o])
         nn = self.n_nodes
         if self.refreshes == 0:
             # the node arrays are rewritten in place from now on; the octree sides stay

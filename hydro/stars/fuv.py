@@ -223,6 +223,92 @@ def _positive(value, name: str, unit: str) -> float:
 
 
 # --- the field ------------------------------------------------------------------------------
+def _absorption(absorption_length) -> float:
+    if absorption_length is None:
+        return 0.0
+    try:
+        return 1.0 / _positive(absorption_length, "absorption_length", "kpc")
+    except ValueError as err:
+        raise ValueError(f"{err}; pass None for no absorption") from None
+
+
+class StarTree:
+    """The stars' oct-tree for the "tree" method, kept between calls: hydro.gravity.Tree with
+    the luminosities as masses (each node's luminosity, luminosity-weighted centre, cell and
+    largest softening). ``refresh`` moves it to new positions and luminosities (the stars
+    drift and age between substeps) with the same topology, for about 1/6 of a build; the
+    refreshed cells are the bounding cubes of their stars and the Barnes-Hut length is
+    max(the built side, that cube's side), as in the gravity walk (hydro.gravity.tree), so
+    the field stays as accurate as a new tree's (tests/test_uv_field.py)."""
+
+    def __init__(self, star_pos, star_lum, softening, leaf_size: int = 8):
+        stars = _positions(star_pos, "star_pos", "stars")
+        m = stars.shape[0]
+        if isinstance(leaf_size, bool) or not isinstance(leaf_size, numbers.Integral) \
+                or leaf_size < 1:
+            raise ValueError(f"leaf_size must be an integer >= 1; got {leaf_size!r}")
+        lum = _per_star(star_lum, m, "star_lum", "erg/s", positive=False)
+        eps = _per_star(softening, m, "softening", "kpc", positive=True)
+        self.n = m
+        self.tree = Tree(stars, lum, eps, leaf_size=int(leaf_size)) if m else None
+        self._records()
+
+    def refresh(self, star_pos, star_lum, softening=None):
+        """The same stars at new positions [kpc] with new luminosities [erg/s] (and
+        softenings [kpc], if given). Returns self."""
+        stars = _positions(star_pos, "star_pos", "stars")
+        if stars.shape[0] != self.n:
+            raise ValueError(f"refresh needs the tree's {self.n} stars; got {stars.shape[0]} "
+                             "(build a new StarTree when stars are added or removed)")
+        if self.n:
+            lum = _per_star(star_lum, self.n, "star_lum", "erg/s", positive=False)
+            eps = (None if softening is None else
+                   _per_star(softening, self.n, "softening", "kpc", positive=True))
+            self.tree.refresh(stars, eps, mass=lum)
+            self._records()
+        return self
+
+    def _records(self):
+        t = self.tree
+        self.lum_max = float(t.m.max()) if t is not None else 0.0
+        if t is None:
+            return
+        rec = np.empty((t.n_nodes, 10))
+        rec[:, _R_COM:_R_COM + 3] = t.com.T
+        rec[:, _R_L] = t.mass
+        rec[:, _R_CEN:_R_CEN + 3] = t.centre.T
+        rec[:, _R_HL] = 0.6 * t.side
+        rec[:, _R_L2] = t.size * t.size
+        rec[:, _R_EPS] = t.eps_max
+        self._rec = rec
+
+    def field(self, gas_pos, theta: float = 0.5, absorption_length: float | None = None,
+              n_threads: int | None = None, return_interactions: bool = False):
+        """G0 [Habing] at the gas positions [kpc] (fuv_field's "tree" method)."""
+        gas = _positions(gas_pos, "gas_pos", "gas particles")
+        theta = _positive(theta, "theta", "dimensionless, e.g. 0.5")
+        inv_lam = _absorption(absorption_length)
+        n = gas.shape[0]
+        out = np.zeros(n)
+        counts = np.zeros((n, 2), np.int64)
+        if n > 0 and self.lum_max > 0.0:
+            t = self.tree
+            gx, gy, gz = (np.ascontiguousarray(gas[:, a]) for a in range(3))
+            # walk the gas in Morton order of its own bounding cube (locality only: every
+            # target's sum is independent of the order)
+            lo = gas.min(axis=0)
+            side = float((gas.max(axis=0) - lo).max())
+            side = side * (1.0 + 1e-9) if side > 0 else 1.0
+            order = np.argsort(morton_keys(gas, lo, np.full(3, side)), kind="stable")
+            parallel.run(_tree_range, n, order, gx, gy, gz, t.x, t.y, t.z, t.m, t.eps,
+                         t.next, t.leaf, t.start, t.end, self._rec, theta * theta, inv_lam,
+                         out, counts, n_threads=n_threads)
+        out *= _TO_G0
+        if return_interactions:
+            return out, counts
+        return out
+
+
 def fuv_field(gas_pos, star_pos, star_lum, softening, theta: float = 0.5,
               method: str = "tree", absorption_length: float | None = None,
               leaf_size: int = 8, n_threads: int | None = None,
@@ -232,56 +318,35 @@ def fuv_field(gas_pos, star_pos, star_lum, softening, theta: float = 0.5,
     gas_pos (N, 3) and star_pos (M, 3) [kpc]; star_lum (M,) FUV luminosities >= 0 [erg s^-1]
     (the natal ramp included, e.g. m natal_fraction(a) ssp(Z).fuv(a)); softening scalar or
     (M,) > 0 [kpc], the radius beyond which a star's 1/r^2 is exact (module docstring);
-    theta: Barnes-Hut opening angle (tree); method "tree" or "direct";
+    theta: Barnes-Hut opening angle (tree); method "tree" (a new StarTree) or "direct";
     absorption_length lambda [kpc] or None (no absorption): each contribution times
     exp(-r / lambda), with r the distance to the node's centre for accepted nodes.
     Returns G0 (N,), and with ``return_interactions`` (method "tree") also (N, 2) counts of
     accepted nodes and of star terms per gas particle. No stars: G0 = 0.
     """
+    if method not in ("tree", "direct"):
+        raise ValueError(f"method must be 'tree' or 'direct'; got {method!r}")
+    if method == "tree":
+        _positions(gas_pos, "gas_pos", "gas particles")     # gas errors before star errors
+        return StarTree(star_pos, star_lum, softening, leaf_size).field(
+            gas_pos, theta, absorption_length, n_threads, return_interactions)
     gas = _positions(gas_pos, "gas_pos", "gas particles")
     stars = _positions(star_pos, "star_pos", "stars")
     m = stars.shape[0]
     lum = _per_star(star_lum, m, "star_lum", "erg/s", positive=False)
     eps = _per_star(softening, m, "softening", "kpc", positive=True)
-    theta = _positive(theta, "theta", "dimensionless, e.g. 0.5")
-    inv_lam = 0.0
-    if absorption_length is not None:
-        try:
-            inv_lam = 1.0 / _positive(absorption_length, "absorption_length", "kpc")
-        except ValueError as err:
-            raise ValueError(f"{err}; pass None for no absorption") from None
-    if method not in ("tree", "direct"):
-        raise ValueError(f"method must be 'tree' or 'direct'; got {method!r}")
+    _positive(theta, "theta", "dimensionless, e.g. 0.5")
+    inv_lam = _absorption(absorption_length)
     if isinstance(leaf_size, bool) or not isinstance(leaf_size, numbers.Integral) or leaf_size < 1:
         raise ValueError(f"leaf_size must be an integer >= 1; got {leaf_size!r}")
     n = gas.shape[0]
     out = np.zeros(n)
-    counts = np.zeros((n, 2), np.int64)
     if n > 0 and m > 0 and lum.max() > 0.0:
         gx, gy, gz = (np.ascontiguousarray(gas[:, a]) for a in range(3))
-        if method == "direct":
-            parallel.run(_direct_range, n, gx, gy, gz,
-                         *(np.ascontiguousarray(stars[:, a]) for a in range(3)), lum, eps,
-                         inv_lam, out, n_threads=n_threads)
-        else:
-            tree = Tree(stars, lum, eps, leaf_size=int(leaf_size))
-            rec = np.empty((tree.n_nodes, 10))
-            rec[:, _R_COM:_R_COM + 3] = tree.com.T
-            rec[:, _R_L] = tree.mass
-            rec[:, _R_CEN:_R_CEN + 3] = tree.centre.T
-            rec[:, _R_HL] = 0.6 * tree.side
-            rec[:, _R_L2] = tree.side * tree.side
-            rec[:, _R_EPS] = tree.eps_max
-            # walk the gas in Morton order of its own bounding cube (locality only: every
-            # target's sum is independent of the order)
-            lo = gas.min(axis=0)
-            side = float((gas.max(axis=0) - lo).max())
-            side = side * (1.0 + 1e-9) if side > 0 else 1.0
-            order = np.argsort(morton_keys(gas, lo, np.full(3, side)), kind="stable")
-            parallel.run(_tree_range, n, order, gx, gy, gz, tree.x, tree.y, tree.z, tree.m,
-                         tree.eps, tree.next, tree.leaf, tree.start, tree.end, rec,
-                         theta * theta, inv_lam, out, counts, n_threads=n_threads)
+        parallel.run(_direct_range, n, gx, gy, gz,
+                     *(np.ascontiguousarray(stars[:, a]) for a in range(3)), lum, eps,
+                     inv_lam, out, n_threads=n_threads)
     out *= _TO_G0
     if return_interactions:
-        return out, counts
+        return out, np.zeros((n, 2), np.int64)
     return out
