@@ -31,6 +31,14 @@ for every kept simplex:
    rebuild passes the check and still does not close, every image within a uniform margin
    (1/8 of the box, doubled while needed, up to 1/2) is added: the plain reference.
 
+Images to start from. A caller that tessellates the same particles again after a small
+move (the hydro step) can pass the images the last tessellation used (``image_mask``: per
+particle a bit per shift code): they are added to the initial ghosts, so the check finds
+(almost) nothing to repair. The simplices do not depend on the starting set (every kept
+simplex passes the exact emptiness test, and the Delaunay tessellation is unique up to the
+split of degenerate cells, which the polytopes absorb); their order, and so the round-off
+of sums over them, does.
+
 The result is independent of where the seam lies: shifting all particles by a constant and
 wrapping gives the same simplices (in terms of originals and image shifts).
 """
@@ -214,8 +222,31 @@ def _closure_error(vol, simplices, n, box, labels=None):
     return abs(total - ref) / ref
 
 
-def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -> PeriodicResult:
-    """Periodic Delaunay tessellation of particles x in [0, box)^D (see module docstring)."""
+def image_mask(res: PeriodicResult, n: int) -> np.ndarray:
+    """(n,) int32: bit c of particle i set if its image with shift code c (_shift_codes) is a
+    vertex of a kept simplex: the images to start the next tessellation from."""
+    D = res.vertices.shape[1]
+    g = arrays.unique(res.simplices[res.simplices >= n])
+    code = ((res.shift[g] + 1) * 3 ** np.arange(D)).sum(axis=1)
+    mask = np.zeros(n, dtype=np.int32)
+    np.bitwise_or.at(mask, res.origin[g], (np.int32(1) << code).astype(np.int32))
+    return mask
+
+
+def mask_images(mask, D: int):
+    """(original, shift code) pairs of an image mask (the inverse of image_mask)."""
+    mask = np.asarray(mask)
+    bits = (mask[:, None] >> np.arange(3 ** D)) & 1
+    orig, code = np.nonzero(bits)
+    return orig.astype(np.int64), code.astype(np.int64)
+
+
+def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40,
+                          images=None) -> PeriodicResult:
+    """Periodic Delaunay tessellation of particles x in [0, box)^D (see module docstring).
+
+    ``images``: an (n,) image mask (``image_mask`` of an earlier tessellation of the same
+    particles) whose images are added to the initial ghosts."""
     n, D = x.shape
     tree = cKDTree(x, boxsize=box)
     if nprobe is None:
@@ -226,6 +257,12 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40) -
     g_orig, g_code, shifts = _initial_images(x, box, fields, nprobe)
     imgs = _ImageSet(x, box, shifts)
     imgs.add(g_orig, g_code)
+    if images is not None:
+        mask = np.asarray(images)
+        if mask.shape != (n,) or not np.issubdtype(mask.dtype, np.integer):
+            raise ValueError(f"images must be an integer mask with one entry per particle "
+                             f"({n}); got shape {mask.shape}, dtype {mask.dtype}")
+        imgs.add(*mask_images(mask, D))
     stats = {"initial_ghosts": int(imgs.orig.size - n), "rebuilds": 0, "repair_rounds": 0}
     wide = 0.0   # uniform fallback margin (see the closure failure below)
 

@@ -40,7 +40,7 @@ from scipy.spatial import cKDTree
 from . import backends, validate
 from .geometry import flat_orientations, linear_gradients, simplex_geometry, volume_gradients
 from .locate import UNKNOWN, locate, scan
-from .periodic import periodic_tessellation
+from .periodic import image_mask, periodic_tessellation
 from .topology import polytope_labels, polytope_vertex_shares
 
 
@@ -53,6 +53,9 @@ class Tessellation:
     box : None (open set) or the periodic box side lengths (scalar for a cube); particles
         must lie in [0, L).
     backend : "qhull" (scipy.spatial.Delaunay, default and reference) or "cgal".
+    images : periodic only: an earlier tessellation's ``image_mask`` of the same particles,
+        whose ghost images are added to the initial ones (after a small move this leaves
+        (almost) nothing to repair; the simplices are the same, their order may differ).
 
     Attributes
     ----------
@@ -67,9 +70,11 @@ class Tessellation:
     on_hull : (N,) True for particles on the convex hull (open sets only).
     contiguous_volumes : (N,) W_i (NaN on the hull).
     stats : dict of numbers describing the build (ghost counts, repairs, degeneracies).
+    image_mask : (N,) int32, periodic only: bit c of particle i set if its image with shift
+        code c (dtfe.periodic) is a vertex of a simplex; pass it as ``images`` next time.
     """
 
-    def __init__(self, positions, box=None, backend: str = "qhull"):
+    def __init__(self, positions, box=None, backend: str = "qhull", images=None):
         if backend not in backends.BACKENDS:
             raise ValueError(f"unknown tessellation backend {backend!r}; valid names: "
                              f"{list(backends.BACKENDS)}")
@@ -81,7 +86,11 @@ class Tessellation:
         self.backend = backend
         self.stats: dict = {}
         self.on_hull = np.zeros(self.n, dtype=bool)
+        self.image_mask = None
         if b is None:
+            if images is not None:
+                raise ValueError("images (an image mask) is for periodic boxes; an open set "
+                                 "has no ghost images: leave it out or give box")
             tri = backends.triangulate(x, backend)
             if len(tri.dropped):
                 backends.raise_dropped(tri.dropped, x)
@@ -98,7 +107,8 @@ class Tessellation:
             vol, cen, r2, flat = simplex_geometry(local, self.simplices)
             labels, _ = polytope_labels(local, self.simplices, self.neighbors, cen, r2, flat)
         else:
-            res = periodic_tessellation(x, b, backend)
+            res = periodic_tessellation(x, b, backend, images=images)
+            self.image_mask = image_mask(res, self.n)
             self.vertices = res.vertices
             self.origin = res.origin
             self.simplices = res.simplices

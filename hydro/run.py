@@ -301,6 +301,7 @@ class Runner:
                       "EntropyRate": sim.forces.dAdt, "SignalVelocity": sim.forces.vsig}
         if sim.dens.f is not None:
             gas_fields["GradHFactor"] = sim.dens.f
+        gas_fields.update(sim.estimator.restart_fields())
         effects_state = {e.name: e.state() for e in sim.effects if hasattr(e, "state")}
         state = {"RunId": self.run_id, "Step": sim.step_count, "RNG": sim.rng.bit_generator.state,
                  "SnapshotIndex": self.snap_index, "NextSnapshot": self.next_snap,
@@ -362,6 +363,13 @@ class Runner:
                                 sound=None)
         else:
             h = snap.gas("SmoothingLength")
+            kept = {}
+            for name in sim.estimator.restart_names:
+                try:
+                    kept[name] = snap.gas(name)
+                except KeyError:                  # written by an older version
+                    pass
+            sim.estimator.restore_fields(kept)
             if sim.flip_correction:
                 # the next step needs the Jacobian at these positions: recompute it
                 # (deterministic, so identical to the one the uninterrupted run had)

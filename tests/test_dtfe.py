@@ -374,3 +374,35 @@ def test_sorted_unique_helpers_are_numpys_unique():
         u, f = arrays.unique_first(a)
         assert np.array_equal(u, v) and np.array_equal(f, first)
         assert arrays.all_distinct(a) == (v.size == a.size)
+
+
+def _simplex_set(t):
+    """Kept simplices as sorted tuples of (original, shift code): backend- and order-free."""
+    code = ((np.rint((t.vertices - t.vertices[t.origin % t.n]) / t.box).astype(int) + 1)
+            * 3 ** np.arange(t.ndim)).sum(axis=1)
+    key = t.origin * 27 + code
+    rel = np.sort(key[t.simplices], axis=1)
+    return {tuple(r) for r in rel}
+
+
+def test_periodic_tessellation_from_last_images():
+    """Started from the images an earlier tessellation used (the hydro step's image mask),
+    the tessellation after a small move is the same set of simplices with the same volumes
+    (densities to round-off), and the emptiness check finds (almost) nothing to repair."""
+    rng = np.random.default_rng(4)
+    x = clustered(4000, rng)
+    m = 0.5 + rng.random(len(x))
+    t0 = dtfe.Tessellation(x, box=1.0)
+    y = np.mod(x + 2e-3 * rng.standard_normal(x.shape), 1.0)
+    plain = dtfe.Tessellation(y, box=1.0)
+    hinted = dtfe.Tessellation(y, box=1.0, images=t0.image_mask)
+    assert _simplex_set(plain) == _simplex_set(hinted)
+    np.testing.assert_allclose(hinted.density(m), plain.density(m), rtol=1e-13, atol=0)
+    assert np.array_equal(plain.image_mask, hinted.image_mask)
+    assert hinted.stats["initial_ghosts"] > plain.stats["initial_ghosts"]
+    assert hinted.stats.get("dirty", 0) < 0.2 * max(plain.stats.get("dirty", 0), 1)
+    # a mask of the wrong size is refused, and an open set has none
+    with pytest.raises(ValueError, match="one entry per particle"):
+        dtfe.Tessellation(y, box=1.0, images=t0.image_mask[:-1])
+    with pytest.raises(ValueError, match="for periodic boxes"):
+        dtfe.Tessellation(y, images=t0.image_mask)

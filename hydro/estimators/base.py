@@ -74,6 +74,19 @@ class Estimator(ABC):
         self.last_tree = d.tree
         return d.rho[idx], d.h[idx], None if d.f is None else d.f[idx]
 
+    #: the names restart_fields may write
+    restart_names: tuple = ()
+
+    def restart_fields(self) -> dict:
+        """Gas fields (name: (N_gas,) array) that the estimator's next call depends on beyond
+        the particles, written into every snapshot so that a resumed run continues bit for
+        bit (DTFE: the ghost images its tessellation starts from)."""
+        return {}
+
+    def restore_fields(self, fields: dict):
+        """Take back ``restart_fields`` from a snapshot (names an older snapshot lacks are
+        left out of ``fields``)."""
+
     def reindex(self, src):
         """The gas particles changed (star formation): particle k is now the former ``src[k]``;
         reorder whatever per-particle state the estimator keeps between calls."""

@@ -239,12 +239,17 @@ class DTFEEstimator(Estimator):
 
     name = "dtfe"
     smooth = False
+    restart_names = ("PeriodicImages",)
 
     def __init__(self, backend: str = "qhull"):
         if backend not in dtfe.BACKENDS:
             raise ValueError(f"unknown DTFE backend {backend!r}; valid names: {list(dtfe.BACKENDS)}")
         self.backend = backend
         self.last_tessellation = None
+        # the ghost images the last tessellation used (dtfe.periodic image mask): the next one
+        # starts from them, and the images the last one started from, for restarts (below)
+        self._images = None
+        self._images_used = None
 
     def compute(self, pos, mass, box) -> DensityResult:
         if box is None:
@@ -252,7 +257,10 @@ class DTFEEstimator(Estimator):
                              "hull of an open set have unbounded Voronoi cells and no DTFE "
                              "density; use estimator='sph' for open domains")
         t0 = time.perf_counter()
-        tess = dtfe.Tessellation(pos, box=box, backend=self.backend)
+        n = len(pos)
+        start = self._images if self._images is not None and self._images.size == n else None
+        tess = dtfe.Tessellation(pos, box=box, backend=self.backend, images=start)
+        self._images_used, self._images = start, tess.image_mask
         t1 = time.perf_counter()
         self.last_tessellation = tess
         rho = tess.density(mass)
@@ -264,6 +272,24 @@ class DTFEEstimator(Estimator):
         info["time_neighbours"] = t1 - t0            # the tessellation (with periodic ghosts)
         info["time_jacobian"] = time.perf_counter() - t1
         return DensityResult(rho=rho, jacobian=jac, pairs=PairSet(I, J, DX, B), h=h, info=info)
+
+    def restart_fields(self) -> dict:
+        """The image mask the last tessellation started from (zeros: none), so that a resumed
+        run recomputes that tessellation, and the next, bit for bit."""
+        if self._images is None:
+            return {}
+        used = self._images_used
+        return {"PeriodicImages": np.zeros_like(self._images) if used is None else used}
+
+    def restore_fields(self, fields: dict):
+        if "PeriodicImages" in fields:
+            self._images = np.asarray(fields["PeriodicImages"], dtype=np.int32)
+
+    def reindex(self, src):
+        if self._images is not None:
+            self._images = self._images[src]
+        if self._images_used is not None:
+            self._images_used = self._images_used[src]
 
     def densities_at(self, pos, mass, box, idx, dens, mass_before):
         """rho_i = (D + 1) m_i / W_i (eq. 7.3) depends on a particle's own mass only and the
