@@ -41,6 +41,7 @@ from scipy.spatial import cKDTree
 
 from dtfe import arrays, validate
 
+from . import parallel
 from . import tree as _tree
 from .kernel import SUPPORT, W, dW_dh
 from .smoothing import CONVERGED, solve_one, volume_constant
@@ -276,12 +277,13 @@ def _start_radius(tree, xq, k):
     return min(r, 2.0 * rmax)
 
 
-@njit(cache=True)
-def _nearest_in_tree(tree, points, radii, k, n_cap, out_d, out_j):
-    """The k nearest particles of each point, sorted by distance with ties by index, from
-    a ball search (sph.tree.collect) of radius radii[q], widened while it holds fewer than
-    k (by the count it lacks, up to n_cap, half the shortest periodic side); radii[q] is
-    updated. Rows of a point that cannot be served within n_cap get NaN distances."""
+@njit(cache=True, nogil=True)
+def _nearest_in_tree(q0, q1, tree, points, radii, k, n_cap, out_d, out_j):
+    """The k nearest particles of each point q0 <= q < q1, sorted by distance with ties by
+    index, from a ball search (sph.tree.collect) of radius radii[q], widened while it holds
+    fewer than k (by the count it lacks, up to n_cap, half the shortest periodic side);
+    radii[q] is updated. Rows of a point that cannot be served within n_cap get NaN
+    distances. Each point is independent (sph.parallel runs chunks on threads)."""
     stack = np.empty(_tree._STACK, dtype=np.int64)
     cap = 8 * k
     rows = np.empty(cap, np.int64)
@@ -289,7 +291,7 @@ def _nearest_in_tree(tree, points, radii, k, n_cap, out_d, out_j):
     dummy = np.zeros(1)
     n = tree.pos.shape[0]
     ndim = points.shape[1]
-    for q in range(points.shape[0]):
+    for q in range(q0, q1):
         R = radii[q]
         while True:
             cnt = _tree.collect(tree, points[q], R, dummy, dummy, False, stack, rows, d2)
@@ -366,7 +368,7 @@ def estimate_in_tree(points, tree, masses, n_neighbours: float = 50.0,
         for i in np.flatnonzero(need):
             r[i] = _start_radius(tree, pts[todo[i]], k)
         d, j = np.empty((todo.size, k)), np.zeros((todo.size, k), np.int64)
-        _nearest_in_tree(tree, pts[todo], r, k, n_cap, d, j)
+        parallel.run(_nearest_in_tree, todo.size, tree, pts[todo], r, k, n_cap, d, j)
         radii[todo] = r
         lost = np.isnan(d[:, -1])
         if lost.any():          # beyond half a periodic box: the minimum image cannot serve

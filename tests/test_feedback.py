@@ -28,7 +28,7 @@ def _brute(x, m, p, h, box):
 
 
 @pytest.mark.parametrize("box", [1.0, None])
-def test_point_estimate_in_the_density_tree_is_estimate_at(box):
+def test_point_estimate_in_the_density_tree_is_estimate_at(box, monkeypatch):
     """sph.points.estimate_in_tree, in the tree sph.estimate built for the particles' own
     densities, gives estimate_at's neighbours and densities (points in the bulk, in a void
     that needs a second, larger search and at the seam), whatever the first search radius:
@@ -58,6 +58,12 @@ def test_point_estimate_in_the_density_tree_is_estimate_at(box):
         for a in ("h", "rho", "f", "dx", "r", "index", "reach", "level"):
             assert np.array_equal(getattr(e, a), getattr(o, a))
     assert e.level[far] >= (1 if box else 0)   # the void needs more than k_0 candidates
+    # the ball searches run in chunks on sph.parallel's threads: the same bits on 3
+    from sph import parallel
+    monkeypatch.setattr(parallel, "threads", lambda n_threads=None: 3)
+    o = estimate_in_tree(pts, tree, m, 50)
+    for a in ("h", "rho", "f", "dx", "r", "index", "reach", "level"):
+        assert np.array_equal(getattr(e, a), getattr(o, a))
 
 
 def test_point_estimate_in_tree_orders_ties_by_index():
