@@ -27,8 +27,28 @@ FLAT_TOL = 1e-10
 
 
 @njit(cache=True, inline="always")
-def _cross(u, v):
-    return np.array([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
+def _tet(P, S, q):
+    """Simplex q of a 3D tessellation: the edge vectors a, b, c = p_1, p_2, p_3 - p_0, the
+    cross products b x c, c x a, a x b (d det / d p_1, p_2, p_3) and det = a . (b x c)."""
+    i0, i1, i2, i3 = S[q, 0], S[q, 1], S[q, 2], S[q, 3]
+    ax, ay, az = P[i1, 0] - P[i0, 0], P[i1, 1] - P[i0, 1], P[i1, 2] - P[i0, 2]
+    bx, by, bz = P[i2, 0] - P[i0, 0], P[i2, 1] - P[i0, 1], P[i2, 2] - P[i0, 2]
+    cx, cy, cz = P[i3, 0] - P[i0, 0], P[i3, 1] - P[i0, 1], P[i3, 2] - P[i0, 2]
+    bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
+    cax, cay, caz = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax
+    abx, aby, abz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    det = ax * bcx + ay * bcy + az * bcz
+    return ax, ay, az, bx, by, bz, cx, cy, cz, bcx, bcy, bcz, cax, cay, caz, abx, aby, abz, det
+
+
+@njit(cache=True, inline="always")
+def _longest_edge2(ax, ay, az, bx, by, bz, cx, cy, cz):
+    """The squared length of the longest of the six edges (a, b, c from p_0)."""
+    return max(ax * ax + ay * ay + az * az, bx * bx + by * by + bz * bz,
+               cx * cx + cy * cy + cz * cz,
+               (bx - ax) ** 2 + (by - ay) ** 2 + (bz - az) ** 2,
+               (cx - ax) ** 2 + (cy - ay) ** 2 + (cz - az) ** 2,
+               (cx - bx) ** 2 + (cy - by) ** 2 + (cz - bz) ** 2)
 
 
 @njit(cache=True, parallel=True)
@@ -48,20 +68,12 @@ def simplex_geometry(P, S):
     for q in prange(M):
         i0 = S[q, 0]
         if D == 3:
-            i1, i2, i3 = S[q, 1], S[q, 2], S[q, 3]
-            ax, ay, az = P[i1, 0] - P[i0, 0], P[i1, 1] - P[i0, 1], P[i1, 2] - P[i0, 2]
-            bx, by, bz = P[i2, 0] - P[i0, 0], P[i2, 1] - P[i0, 1], P[i2, 2] - P[i0, 2]
-            cx, cy, cz = P[i3, 0] - P[i0, 0], P[i3, 1] - P[i0, 1], P[i3, 2] - P[i0, 2]
-            bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
-            cax, cay, caz = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax
-            abx, aby, abz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-            det = ax * bcx + ay * bcy + az * bcz
+            (ax, ay, az, bx, by, bz, cx, cy, cz, bcx, bcy, bcz, cax, cay, caz, abx, aby, abz,
+             det) = _tet(P, S, q)
             la = ax * ax + ay * ay + az * az
             lb = bx * bx + by * by + bz * bz
             lc = cx * cx + cy * cy + cz * cz
-            lmax = max(la, lb, lc, (bx - ax) ** 2 + (by - ay) ** 2 + (bz - az) ** 2,
-                       (cx - ax) ** 2 + (cy - ay) ** 2 + (cz - az) ** 2,
-                       (cx - bx) ** 2 + (cy - by) ** 2 + (cz - bz) ** 2)
+            lmax = _longest_edge2(ax, ay, az, bx, by, bz, cx, cy, cz)
             if abs(det) <= FLAT_TOL * lmax ** 1.5:
                 flat[q] = True
                 vol[q] = 0.0
@@ -120,19 +132,9 @@ def volume_gradients(P, S, flat_sign):
     for q in prange(M):
         i0 = S[q, 0]
         if D == 3:
-            i1, i2, i3 = S[q, 1], S[q, 2], S[q, 3]
-            ax, ay, az = P[i1, 0] - P[i0, 0], P[i1, 1] - P[i0, 1], P[i1, 2] - P[i0, 2]
-            bx, by, bz = P[i2, 0] - P[i0, 0], P[i2, 1] - P[i0, 1], P[i2, 2] - P[i0, 2]
-            cx, cy, cz = P[i3, 0] - P[i0, 0], P[i3, 1] - P[i0, 1], P[i3, 2] - P[i0, 2]
-            bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
-            cax, cay, caz = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax
-            abx, aby, abz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-            det = ax * bcx + ay * bcy + az * bcz
-            lmax = max(ax * ax + ay * ay + az * az, bx * bx + by * by + bz * bz,
-                       cx * cx + cy * cy + cz * cz,
-                       (bx - ax) ** 2 + (by - ay) ** 2 + (bz - az) ** 2,
-                       (cx - ax) ** 2 + (cy - ay) ** 2 + (cz - az) ** 2,
-                       (cx - bx) ** 2 + (cy - by) ** 2 + (cz - bz) ** 2)
+            (ax, ay, az, bx, by, bz, cx, cy, cz, bcx, bcy, bcz, cax, cay, caz, abx, aby, abz,
+             det) = _tet(P, S, q)
+            lmax = _longest_edge2(ax, ay, az, bx, by, bz, cx, cy, cz)
             if abs(det) <= FLAT_TOL * lmax ** 1.5:
                 sgn = flat_sign[q] / 6.0
             else:
@@ -285,16 +287,11 @@ def linear_gradients(P, S, f):
     D = D1 - 1
     out = np.empty((M, D))
     for q in prange(M):
-        p0 = P[S[q, 0]]
         if D == 3:
-            a = P[S[q, 1]] - p0
-            b = P[S[q, 2]] - p0
-            c = P[S[q, 3]] - p0
-            bc = _cross(b, c)
-            ca = _cross(c, a)
-            ab = _cross(a, b)
-            det = a[0] * bc[0] + a[1] * bc[1] + a[2] * bc[2]
-            lmax = max(a @ a, b @ b, c @ c)
+            (ax, ay, az, bx, by, bz, cx, cy, cz, bcx, bcy, bcz, cax, cay, caz, abx, aby, abz,
+             det) = _tet(P, S, q)
+            lmax = max(ax * ax + ay * ay + az * az, bx * bx + by * by + bz * bz,
+                       cx * cx + cy * cy + cz * cz)
             if abs(det) <= FLAT_TOL * lmax ** 1.5:
                 for k in range(3):
                     out[q, k] = np.nan
@@ -303,9 +300,11 @@ def linear_gradients(P, S, f):
             d1 = (f[S[q, 1]] - f0) / det
             d2 = (f[S[q, 2]] - f0) / det
             d3 = (f[S[q, 3]] - f0) / det
-            for k in range(3):
-                out[q, k] = d1 * bc[k] + d2 * ca[k] + d3 * ab[k]
+            out[q, 0] = d1 * bcx + d2 * cax + d3 * abx
+            out[q, 1] = d1 * bcy + d2 * cay + d3 * aby
+            out[q, 2] = d1 * bcz + d2 * caz + d3 * abz
         else:
+            p0 = P[S[q, 0]]
             a = P[S[q, 1]] - p0
             b = P[S[q, 2]] - p0
             det = a[0] * b[1] - a[1] * b[0]
@@ -330,14 +329,8 @@ def barycentric(P, S, q, x, out):
     D = P.shape[1]
     i0 = S[q, 0]
     if D == 3:
-        i1, i2, i3 = S[q, 1], S[q, 2], S[q, 3]
-        ax, ay, az = P[i1, 0] - P[i0, 0], P[i1, 1] - P[i0, 1], P[i1, 2] - P[i0, 2]
-        bx, by, bz = P[i2, 0] - P[i0, 0], P[i2, 1] - P[i0, 1], P[i2, 2] - P[i0, 2]
-        cx, cy, cz = P[i3, 0] - P[i0, 0], P[i3, 1] - P[i0, 1], P[i3, 2] - P[i0, 2]
-        bcx, bcy, bcz = by * cz - bz * cy, bz * cx - bx * cz, bx * cy - by * cx
-        cax, cay, caz = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax
-        abx, aby, abz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-        det = ax * bcx + ay * bcy + az * bcz
+        (ax, ay, az, bx, by, bz, cx, cy, cz, bcx, bcy, bcz, cax, cay, caz, abx, aby, abz,
+         det) = _tet(P, S, q)
         lmax = max(ax * ax + ay * ay + az * az, bx * bx + by * by + bz * bz,
                    cx * cx + cy * cy + cz * cz)
         if abs(det) <= FLAT_TOL * lmax ** 1.5:

@@ -368,7 +368,10 @@ def estimate_in_tree(points, tree, masses, n_neighbours: float = 50.0,
         for i in np.flatnonzero(need):
             r[i] = _start_radius(tree, pts[todo[i]], k)
         d, j = np.empty((todo.size, k)), np.zeros((todo.size, k), np.int64)
-        parallel.run(_nearest_in_tree, todo.size, tree, pts[todo], r, k, n_cap, d, j)
+        # one chunk per thread: a call serves a few hundred stars, where the pool's
+        # per-chunk overhead would cost more than the searches gain
+        parallel.run(_nearest_in_tree, todo.size, tree, pts[todo], r, k, n_cap, d, j,
+                     chunks=parallel.threads() if todo.size >= 64 else 1)
         radii[todo] = r
         lost = np.isnan(d[:, -1])
         if lost.any():          # beyond half a periodic box: the minimum image cannot serve

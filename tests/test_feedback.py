@@ -58,12 +58,14 @@ def test_point_estimate_in_the_density_tree_is_estimate_at(box, monkeypatch):
         for a in ("h", "rho", "f", "dx", "r", "index", "reach", "level"):
             assert np.array_equal(getattr(e, a), getattr(o, a))
     assert e.level[far] >= (1 if box else 0)   # the void needs more than k_0 candidates
-    # the ball searches run in chunks on sph.parallel's threads: the same bits on 3
+    # the ball searches run in one chunk per thread (from 64 points): the same bits on 3
     from sph import parallel
+    many = np.vstack([pts, rng.random((200, 3)) if box else rng.normal(size=(200, 3))])
+    one = estimate_in_tree(many, tree, m, 50)
     monkeypatch.setattr(parallel, "threads", lambda n_threads=None: 3)
-    o = estimate_in_tree(pts, tree, m, 50)
+    o = estimate_in_tree(many, tree, m, 50)
     for a in ("h", "rho", "f", "dx", "r", "index", "reach", "level"):
-        assert np.array_equal(getattr(e, a), getattr(o, a))
+        assert np.array_equal(getattr(one, a), getattr(o, a))
 
 
 def test_point_estimate_in_tree_orders_ties_by_index():
