@@ -450,3 +450,30 @@ def test_blowup_stops_with_a_message():
     sim.compute()
     with pytest.raises(SimulationError, match="dt_min"):
         sim.step()
+
+
+def test_dtfe_restart_fields_reproduce_the_hinted_tessellation():
+    """Each DTFE step starts its tessellation from the last step's ghost images, which moves
+    the round-off (1e-15 here); the mask the snapshot keeps (restart_fields: the one the
+    last tessellation started from) makes a fresh estimator reproduce that step bit for bit,
+    and hand the same mask to the next."""
+    from estimator_contract import clustered
+    rng = np.random.default_rng(4)
+    x = clustered(4000, rng)
+    m = 0.5 + rng.random(len(x))
+    y = np.mod(x + 2e-3 * rng.standard_normal(x.shape), 1.0)
+    box = np.ones(3)
+    straight = get_estimator("dtfe")
+    straight.compute(x, m, box)
+    a = straight.compute(y, m, box)
+    saved = straight.restart_fields()           # written with the snapshot at y
+    assert set(saved) == set(straight.restart_names)
+    resumed = get_estimator("dtfe")             # a resumed run recomputes at y
+    resumed.restore_fields(saved)
+    b = resumed.compute(y, m, box)
+    assert np.array_equal(a.rho, b.rho) and np.array_equal(a.jacobian.vec, b.jacobian.vec)
+    assert np.array_equal(straight.restart_fields()["PeriodicImages"],
+                          resumed.restart_fields()["PeriodicImages"])
+    c = get_estimator("dtfe").compute(y, m, box)              # no mask: other round-off
+    assert not np.array_equal(a.rho, c.rho)
+    assert np.abs(a.rho / c.rho - 1).max() < 1e-13
