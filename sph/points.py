@@ -277,6 +277,13 @@ def _start_radius(tree, xq, k):
     return min(r, 2.0 * rmax)
 
 
+@njit(cache=True)
+def _start_radii(tree, points, which, k, out):
+    """out[i] = _start_radius at points[which[i]] (the points without a guess)."""
+    for i in which:
+        out[i] = _start_radius(tree, points[i], k)
+
+
 @njit(cache=True, nogil=True)
 def _nearest_in_tree(q0, q1, tree, points, radii, k, n_cap, out_d, out_j):
     """The k nearest particles of each point q0 <= q < q1, sorted by distance with ties by
@@ -365,8 +372,7 @@ def estimate_in_tree(points, tree, masses, n_neighbours: float = 50.0,
     def nearest(todo, k):
         r = radii[todo]
         need = np.ones(todo.size, bool) if ok_guess is None else ~ok_guess[todo]
-        for i in np.flatnonzero(need):
-            r[i] = _start_radius(tree, pts[todo[i]], k)
+        _start_radii(tree, pts[todo], np.flatnonzero(need), k, r)
         d, j = np.empty((todo.size, k)), np.zeros((todo.size, k), np.int64)
         # one chunk per thread: a call serves a few hundred stars, where the pool's
         # per-chunk overhead would cost more than the searches gain
