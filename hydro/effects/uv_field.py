@@ -19,7 +19,8 @@ step and each synchronisation point of block steps) and on the call after that (
 builds there too, so it continues bit for bit), where the stars changed (star formation) and
 once the calls since the build have computed the field for more than ``rebuild_fraction`` of
 the gas; otherwise refreshed at the stars' drifted positions and present luminosities (about
-1/6 of a build; in the dwarf the build of the 1e5 stars' tree was half of this effect's time).
+1/6 of a build; in the full dwarf a build of the 1e5 stars' tree takes 28 ms, and one at
+every substep was about 40 % of this effect's time).
 
 Stars need a BirthTime (set by star_formation; initial conditions give their old stars
 ages). Units: code units (kpc, Msun, km/s) are converted to kpc, Msun and Myr.

@@ -239,7 +239,7 @@ class StarTree:
     drift and age between substeps) with the same topology, for about 1/6 of a build; the
     refreshed cells are the bounding cubes of their stars and the Barnes-Hut length is
     max(the built side, that cube's side), as in the gravity walk (hydro.gravity.tree), so
-    the field stays as accurate as a new tree's (tests/test_uv_field.py)."""
+    the field stays as accurate as a new tree's (tests/test_stars.py)."""
 
     def __init__(self, star_pos, star_lum, softening, leaf_size: int = 8):
         stars = _positions(star_pos, "star_pos", "stars")
