@@ -236,9 +236,9 @@ def image_mask(res: PeriodicResult, n: int) -> np.ndarray:
 def mask_images(mask, D: int):
     """(original, shift code) pairs of an image mask (the inverse of image_mask)."""
     mask = np.asarray(mask)
-    bits = (mask[:, None] >> np.arange(3 ** D)) & 1
-    orig, code = np.nonzero(bits)
-    return orig.astype(np.int64), code.astype(np.int64)
+    some = np.flatnonzero(mask)                  # most particles have no image
+    row, code = np.nonzero((mask[some, None] >> np.arange(3 ** D)) & 1)
+    return some[row].astype(np.int64), code.astype(np.int64)
 
 
 def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40,

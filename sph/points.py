@@ -279,7 +279,8 @@ def _start_radius(tree, xq, k):
 
 @njit(cache=True)
 def _start_radii(tree, points, which, k, out):
-    """out[i] = _start_radius at points[which[i]] (the points without a guess)."""
+    """out[i] = _start_radius at points[i] for each i in ``which`` (the points without a
+    guess)."""
     for i in which:
         out[i] = _start_radius(tree, points[i], k)
 
@@ -372,11 +373,12 @@ def estimate_in_tree(points, tree, masses, n_neighbours: float = 50.0,
     def nearest(todo, k):
         r = radii[todo]
         need = np.ones(todo.size, bool) if ok_guess is None else ~ok_guess[todo]
-        _start_radii(tree, pts[todo], np.flatnonzero(need), k, r)
+        p = pts[todo]
+        _start_radii(tree, p, np.flatnonzero(need), k, r)
         d, j = np.empty((todo.size, k)), np.zeros((todo.size, k), np.int64)
         # one chunk per thread: a call serves a few hundred stars, where the pool's
         # per-chunk overhead would cost more than the searches gain
-        parallel.run(_nearest_in_tree, todo.size, tree, pts[todo], r, k, n_cap, d, j,
+        parallel.run(_nearest_in_tree, todo.size, tree, p, r, k, n_cap, d, j,
                      chunks=parallel.threads() if todo.size >= 64 else 1)
         radii[todo] = r
         lost = np.isnan(d[:, -1])
