@@ -23,5 +23,5 @@ Typical use (kpc, Myr, Msun, erg/s)::
 from .fuv import HABING, StarTree, fuv_field, inverse_square_factor
 from .ssp import BANDS, METALLICITIES, SSP, natal_fraction, ssp
 
-__all__ = ["ssp", "natal_fraction", "fuv_field", "StarTree", "SSP", "METALLICITIES", "BANDS", "HABING",
-           "inverse_square_factor"]
+__all__ = ["ssp", "natal_fraction", "fuv_field", "StarTree", "SSP", "METALLICITIES", "BANDS",
+           "HABING", "inverse_square_factor"]
