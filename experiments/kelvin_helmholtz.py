@@ -83,6 +83,18 @@ def run(estimator, n_x, t_end, overrides=(), log_every=200, partial=None):
     return out, np.array(ts), np.array(Ms), fields
 
 
+def profile_overrides(overrides):
+    """The layer parameters among --set's ic.* overrides (rho_1, rho_2, u_1, u_2, smoothing,
+    pressure), for the linear theory of the profile actually run."""
+    keys = ("rho_1", "rho_2", "u_1", "u_2", "smoothing", "pressure")
+    out = {}
+    for o in overrides:
+        k, _, v = o.partition("=")
+        if k.startswith("ic.") and k[3:] in keys:
+            out[k[3:]] = float(v)
+    return out
+
+
 def plot_amplitudes(runs, sigma, path, title):
     """M(t) of each run (dicts of kh.json) against linear theory's slope."""
     fig, ax = plt.subplots(figsize=(7, 5))
@@ -90,7 +102,7 @@ def plot_amplitudes(runs, sigma, path, title):
     nxs = sorted({r["n_x"] for r in runs})
     colours = dict(zip(nxs, ("C0", "C1", "C2", "C3", "C4")))
     for r in runs:
-        low = " low AV" if r.get("overrides") else ""
+        low = f" {' '.join(r['overrides'])}" if r.get("overrides") else ""
         low += " (cut short)" if r.get("partial") else ""
         ax.semilogy(r["curve"]["t"], r["curve"]["M"], styles.get(r["estimator"], ":"),
                     color=colours[r["n_x"]], lw=0.8 if r.get("overrides") else 1.6,
@@ -168,17 +180,18 @@ def combine(dirs, out):
         r.setdefault("rate_0.4_0.9", window_rate(r["curve"]["t"], r["curve"]["M"]))
     sigma = runs[0]["rate_linear_theory"]
     plot_amplitudes(runs, sigma, out / "kh_amplitude.png",
-                    "Kelvin-Helmholtz: growth of the seeded mode (thin: alpha 0.1, beta 0.2)")
+                    "Kelvin-Helmholtz: growth of the seeded mode (thin: with overrides)")
     print("| estimator | n_x (N) | viscosity | M(0.5) | M(1) | M(1.5) | M(2) | rate 0.4-0.9 "
-          "| steps | wall [s] | energy error |")
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| theory | steps | wall [s] | energy error |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in runs:
         m = r["M_at"]
         cut = f", cut at t = {r['curve']['t'][-1]:.2f}" if r.get("partial") else ""
         print(f"| {r['estimator'].upper()} | {r['n_x']} ({r['n']}{cut}) | "
               f"{' '.join(r.get('overrides', [])) or 'default'} | "
               + " | ".join(f"{m.get(k, float('nan')):.4f}" for k in ("0.5", "1", "1.5", "2"))
-              + f" | {r.get('rate_0.4_0.9', float('nan')):.2f} | {r['steps']} | "
+              + f" | {r.get('rate_0.4_0.9', float('nan')):.2f} | "
+              f"{r.get('rate_linear_theory', float('nan')):.2f} | {r['steps']} | "
               f"{r['wall_s']:.0f} | {r['energy_error']:.1e} |")
     fields = {k: v for d in dirs for k, v in load_fields(d).items()}
     plot_fields(fields, out / "kh_density.png")
@@ -204,7 +217,7 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     if a.combine:
         return combine([Path(d) for d in a.combine], out)
-    sigma = KH.growth_rate().real
+    sigma = KH.growth_rate(**profile_overrides(a.set)).real
     print(f"linear growth rate of the profile: {sigma:.4f}", flush=True)
     results, curves, fields = [], {}, {}
     for n_x in a.nx:
