@@ -63,6 +63,8 @@ SECTIONS = {
               "beta": non_negative("float", 1.0, "artificial viscosity beta (eq. 3.4)"),
               "eta": positive("float", 0.1, "viscosity softening eta (eq. 3.4)"),
               "viscosity": Key("bool", True, "artificial viscosity on"),
+              "balsara": Key("bool", False, "Balsara (1995) shear switch on the viscosity "
+                             "(hydro.forces)"),
               "courant": Key("float", 0.3, "Courant factor C_cfl", lo=0.0, lo_open=True, hi=1.0),
               "acc_factor": positive("float", 0.25, "acceleration step factor C_acc"),
               "dt_min": non_negative("quantity:time", 0.0,
@@ -721,7 +723,8 @@ def build(resolved: dict):
     est_params = ({"n_neighbours": h["n_neighbours"], "rho_floor": rho_floor,
                    "mass_form": h["sph_mass_form"]}
                   if h["estimator"] == "sph" else {"backend": h["backend"]})
-    visc = Viscosity(h["alpha"], h["beta"], h["eta"]) if h["viscosity"] else None
+    visc = (Viscosity(h["alpha"], h["beta"], h["eta"], h["balsara"]) if h["viscosity"]
+            else None)
     effects = [make_effect(name, p) for name, p in q["effects"].items()]
     sim = Simulation(particles, h["estimator"], box=box if q["domain"]["periodic"] else None,
                      gamma=gamma, viscosity=visc, effects=effects, units=system,

@@ -266,14 +266,18 @@ def test_viscosity_converts_kinetic_to_thermal_energy():
     assert abs(e["total"] - e0) / e0 < 0.01
 
 
-def test_viscosity_matches_direct_evaluation():
+@pytest.mark.parametrize("balsara", [False, True])
+def test_viscosity_matches_direct_evaluation(balsara):
     """Seed eqs. 3.2-3.5 and the signal velocity, evaluated pair by pair with numpy.
 
     Brute-force pairs (all i < j with r_ij < 2 max(h_i, h_j), minimum image), the pair
     vector B_ij = m_i m_j (W'(r, h_i) + W'(r, h_j))/2 e_ij, mu_ij, Pi_ij, the accelerations,
     du/dt and v_sig against hydro_forces (viscous part = with minus without viscosity).
     Same formulas, different summation order: measured agreement 1e-15 relative; bound
-    1e-12. A swapped h, a wrong sign or a missing 1/2 anywhere is an O(1) error.
+    1e-12. A swapped h, a wrong sign or a missing 1/2 anywhere is an O(1) error. With the
+    Balsara switch, f_i from the matrix-corrected gradient in numpy (np.linalg.solve) and
+    Pi_ij scaled by (f_i + f_j)/2: f_i alone or f_i f_j is an O(1) error (f spans 0.05-0.72,
+    5-95 %, for these random velocities).
     """
     rng = np.random.default_rng(11)
     n = 300
@@ -282,7 +286,7 @@ def test_viscosity_matches_direct_evaluation():
     A = 0.5 + rng.random(n)
     v = rng.standard_normal((n, 3))
     gamma = 5.0 / 3.0
-    visc = Viscosity(alpha=0.7, beta=1.3, eta=0.1)
+    visc = Viscosity(alpha=0.7, beta=1.3, eta=0.1, balsara=balsara)
     dens = get_estimator("sph").compute(x, m, np.ones(3))
     fv = hydro_forces(dens, v, m, A, gamma, visc)
     f0 = hydro_forces(dens, v, m, A, gamma, None)
@@ -301,6 +305,18 @@ def test_viscosity_matches_direct_evaluation():
     hb = 0.5 * (h[i] + h[j])
     mu = np.where(vr < 0, hb * vr / (r**2 + visc.eta**2 * hb**2), 0.0)
     Pi = (-visc.alpha * mu * 0.5 * (c[i] + c[j]) + visc.beta * mu**2) / (0.5 * (rho[i] + rho[j]))
+    if balsara:
+        VB, XB = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
+        for a in (i, j):
+            np.add.at(VB, a, vij[:, :, None] * B[:, None, :])
+            np.add.at(XB, a, dx[:, :, None] * B[:, None, :])
+        G = np.linalg.solve(XB.transpose(0, 2, 1), VB.transpose(0, 2, 1)).transpose(0, 2, 1)
+        div = np.abs(np.trace(G, axis1=1, axis2=2))
+        w = np.stack([G[:, 2, 1] - G[:, 1, 2], G[:, 0, 2] - G[:, 2, 0],
+                      G[:, 1, 0] - G[:, 0, 1]], axis=1)
+        f = div / (div + np.sqrt((w**2).sum(axis=1)) + 1e-4 * c / h)
+        assert 0.05 < np.median(f) < 0.9
+        Pi = Pi * 0.5 * (f[i] + f[j])
     acc = np.zeros_like(x)
     np.add.at(acc, i, -(Pi / m[i])[:, None] * B)
     np.add.at(acc, j, (Pi / m[j])[:, None] * B)
