@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import extent
+
 _SHOW = 8  # how many offending indices a message lists
 
 #: A set counts as flat (spanning fewer than D dimensions) when the smallest singular value of
@@ -46,6 +48,8 @@ def as_positions(positions, ndims=(2, 3)) -> np.ndarray:
     n, d = x.shape
     if n < d + 1:
         raise ValueError(f"need at least D + 1 = {d + 1} particles in {d}D; got {n}")
+    if np.isfinite(x.sum()):      # fast path: a NaN or inf makes the sum non-finite
+        return x
     bad = ~np.isfinite(x).all(axis=1)
     if bad.any():
         raise ValueError(f"positions of particles {indices_text(np.flatnonzero(bad))} are "
@@ -178,6 +182,13 @@ def check_full_dimensional(x: np.ndarray, box=None) -> None:
     set has a well-defined (if anisotropic) tessellation and is not refused here.
     """
     n, D = x.shape
+    # fast path: the Gram matrix of the separations has the squared singular values as
+    # eigenvalues, to round-off eps * s_1^2; a smallest one above 1e-6 s_1^2 is full rank
+    # beyond doubt (the SVD below decides the rest, to FLAT_RTOL)
+    L = np.zeros(D) if box is None else np.broadcast_to(np.asarray(box, float), (D,))
+    ev = np.linalg.eigvalsh(extent.separation_gram(x, np.ascontiguousarray(L)))
+    if ev[-1] > 0 and ev[0] > 1e-6 * ev[-1]:
+        return
     d = x - x[0]
     if box is not None:
         d -= box * np.rint(d / box)

@@ -569,6 +569,10 @@ class Simulation:
 
     def _check_state(self):
         p = self.particles
+        gas = p.entropy[:self.n_gas]
+        if (np.isfinite(p.pos.sum() + p.vel.sum() + gas.sum())
+                and (gas.size == 0 or gas.min() > 0)):
+            return    # fast path: a NaN or inf makes a sum non-finite
         for name, arr in (("position", p.pos), ("velocity", p.vel)):
             bad = ~np.isfinite(arr).all(axis=1)
             if bad.any():

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from dtfe import validate
+from dtfe import extent, validate
 
 from . import parallel, smoothing
 from . import tree as _tree
@@ -309,7 +309,8 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
         geo_cap = 0.5 * b.min()
         volume = float(np.prod(b))
     else:
-        ext = x.max(axis=0) - x.min(axis=0)
+        lo, hi = extent.bounds(x)
+        ext = hi - lo
         geo_cap = SUPPORT * float(np.sqrt((ext ** 2).sum()))
         volume = float(np.prod(ext))    # > 0: the set spans D dimensions (checked above)
     R_cap = np.minimum(floor_cap * scale, geo_cap)

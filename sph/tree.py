@@ -21,6 +21,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from dtfe import extent
+
 Tree = namedtuple("Tree", ["pos", "perm", "row_orig", "start", "end", "child", "leaves",
                            "center", "half", "box", "hbox"])
 
@@ -170,8 +172,8 @@ def build(x: np.ndarray, box, leaf_size: int = 12, sort: bool = True) -> Tree:
     """Tree over positions x (N, D), already validated; box None (open) or (D,) side lengths."""
     n, ndim = x.shape
     if box is None:
-        lo = x.min(axis=0)
-        ext = x.max(axis=0) - lo
+        lo, hi = extent.bounds(x)
+        ext = hi - lo
         ext[ext <= 0] = 1.0
         ext *= 1.0 + 1e-12
         b = np.full(ndim, np.inf)

@@ -99,6 +99,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from dtfe import extent
 from sph import parallel
 from sph.tree import morton_keys
 
@@ -734,8 +735,8 @@ class Tree:
             raise ValueError(f"leaf_size must be at least 1; got {leaf_size}")
         self.n = n
         self.leaf_size = int(leaf_size)
-        lo = x.min(axis=0)
-        side0 = float((x.max(axis=0) - lo).max())
+        lo, hi = extent.bounds(x)
+        side0 = float((hi - lo).max())
         side0 = side0 * (1.0 + 1e-9) if side0 > 0 else 1.0
         keys = morton_keys(x, lo, np.full(3, side0))
         order = np.argsort(keys, kind="stable")

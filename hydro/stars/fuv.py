@@ -180,6 +180,8 @@ def _positions(pos, name: str, what: str) -> np.ndarray:
         raise ValueError(f"{name} must be an (N, 3) array of numbers [kpc]") from None
     if x.ndim != 2 or x.shape[1] != 3:
         raise ValueError(f"{name} must have shape (N, 3) [kpc]; got {x.shape}")
+    if np.isfinite(x.sum()):      # fast path: a NaN or inf makes the sum non-finite
+        return x
     bad = ~np.isfinite(x).all(axis=1)
     if bad.any():
         raise ValueError(f"{name} of {what} {indices_text(np.flatnonzero(bad))} are NaN or "
