@@ -11,11 +11,16 @@ for every kept simplex:
    particle (k = 12 in 2D, 24 in 3D). Images within that margin of the face are added. In a
    uniform region this is a layer ~1.8 spacings thick; next to a void it reaches across the
    void to the first particles that bound it.
-2. Check. For every simplex that touches an original and whose circumsphere leaves the box
-   padded by the smallest margin, the periodic k-d tree of the originals gives the nearest
-   particle to the sphere's centre by minimum-image distance. The sphere is empty of every
-   periodic image exactly when that distance is at least R (for any R, since no image is
-   closer than the minimum image).
+2. Check. A circumsphere that leaves the box by less than the margin along every face it
+   crosses holds only points whose images are all present, so it is empty (it is a sphere of
+   their Delaunay tessellation). The margin here is local: the smallest margin among the
+   probe cells under the sphere's footprint on that face (beyond face d the images present
+   reach depth margin(cell) in each cell's column, and an image beyond two faces at once is
+   present when its original is within the margin of both). For every other simplex that
+   touches an original, the periodic k-d tree of the originals gives the nearest particle to
+   the sphere's centre by minimum-image distance. The sphere is empty of every periodic
+   image exactly when that distance is at least R (for any R, since no image is closer than
+   the minimum image).
 3. Repair. The nearest image inside an offending sphere is the one the check asks for (the
    deepest missing one, as in incremental Delaunay insertion). Those images are added and only
    the offending region is re-tessellated: the vertices of the offending simplices and of their
@@ -48,6 +53,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from . import arrays, backends
@@ -105,6 +111,47 @@ def _face_margins(x, box, tree, kth, nprobe):
         m = r[:, -1].reshape([nprobe] * (D - 1))
         fields.append(np.minimum(m, box[d]))
     return fields
+
+
+@njit(cache=True)
+def _beyond_margins(cen, R, box, F, nprobe):
+    """Spheres that leave the box, along some face d, by at least the smallest margin of face
+    d's probe cells under the sphere's footprint (module docstring, step 2): the ones to
+    check. F[d] is face d's margin field as (nprobe, nprobe^(D-2)), over the other axes in
+    increasing order; the footprint is widened by 1e-9 of a cell against round-off."""
+    m, D = cen.shape
+    out = np.zeros(m, dtype=np.bool_)
+    lo = np.zeros(2, dtype=np.int64)
+    hi = np.zeros(2, dtype=np.int64)
+    for s in range(m):
+        r = R[s]
+        for d in range(D):
+            over = max(r - cen[s, d], cen[s, d] + r - box[d])
+            if over <= 0.0:
+                continue
+            k = 0
+            for a in range(D):
+                if a == d:
+                    continue
+                u0 = (cen[s, a] - r) / box[a] * nprobe - 1e-9
+                u1 = (cen[s, a] + r) / box[a] * nprobe + 1e-9
+                lo[k] = np.int64(np.floor(u0))
+                hi[k] = np.int64(np.floor(u1))
+                if hi[k] - lo[k] + 1 >= nprobe:
+                    lo[k], hi[k] = 0, nprobe - 1
+                k += 1
+            if D == 2:
+                lo[1], hi[1] = 0, 0
+            mf = np.inf
+            for i in range(lo[0], hi[0] + 1):
+                for j in range(lo[1], hi[1] + 1):
+                    v = F[d, i % nprobe, j % F.shape[2]]
+                    if v < mf:
+                        mf = v
+            if over >= mf * (1.0 - 1e-12):
+                out[s] = True
+                break
+    return out
 
 
 def _initial_images(x, box, fields, nprobe):
@@ -254,6 +301,7 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40,
     kth = min(int(KTH_PER_2D * 2 ** (D - 1)), n)
     fields = _face_margins(x, box, tree, kth, nprobe)
     m_min = min(f.min() for f in fields)
+    F = np.stack([f.reshape(nprobe, -1) for f in fields])   # (D, nprobe, nprobe^(D-2))
     g_orig, g_code, shifts = _initial_images(x, box, fields, nprobe)
     imgs = _ImageSet(x, box, shifts)
     imgs.add(g_orig, g_code)
@@ -285,6 +333,7 @@ def periodic_tessellation(x, box, backend="qhull", nprobe=None, max_rounds=40,
         with np.errstate(invalid="ignore"):
             outside = ((cen - R[:, None] < -m_min) | (cen + R[:, None] > box + m_min)).any(axis=1)
         cand = np.flatnonzero(touches & outside & ~flat)
+        cand = cand[_beyond_margins(cen[cand], R[cand], box, F, nprobe)]
         stats["checked_spheres"] = stats.get("checked_spheres", 0) + int(cand.size)
         inside, j1, k1 = _nearest_inside(tree, x, box, cen[cand], R[cand])
         code = imgs.codes_of(k1)

@@ -432,3 +432,30 @@ def test_extent_matches_numpy_and_keeps_the_rank_decisions():
     slab[:, 2] *= 1e-7
     with pytest.raises(ValueError, match="span only 2 of 3"):
         check_full_dimensional(slab)
+
+
+def test_local_margin_rule_checks_what_the_footprint_needs():
+    """dtfe.periodic's check exempts a sphere only if, along each face it crosses, it leaves
+    the box by less than the smallest margin of the probe cells under its footprint (the
+    images present there reach that deep). Face x = 0 of a 4 x 4 probe grid on the unit
+    cube has margin 0.3 everywhere but 0.05 in cell (y, z) = (3, 0):
+    - a sphere over cell (0, 0) of radius 0.1 leaving by 0.08 reaches cell (3, 0) across
+      the periodic seam in y: checked (0.08 >= 0.05), and exempt where it stays in cells of
+      margin 0.3 (centre y = 0.375);
+    - one leaving by 0.08 across the face x = 1 (the same field) and by 0.02 across z = 0:
+      checked, for face x;
+    - in 2D, the same on a 4-cell face."""
+    from dtfe.periodic import _beyond_margins
+    box = np.ones(3)
+    F = np.full((3, 4, 4), 0.3)
+    F[0, 3, 0] = 0.05
+    cen = np.array([[0.02, 0.05, 0.2], [0.02, 0.375, 0.2], [0.98, 0.05, 0.08],
+                    [0.5, 0.5, 0.5]])
+    R = np.array([0.1, 0.1, 0.1, 0.1])
+    np.testing.assert_array_equal(_beyond_margins(cen, R, box, F, 4),
+                                  [True, False, True, False])
+    F2 = np.full((2, 4, 1), 0.3)
+    F2[0, 3, 0] = 0.05
+    cen2 = np.array([[0.02, 0.05], [0.02, 0.375], [0.5, 0.98]])
+    np.testing.assert_array_equal(_beyond_margins(cen2, np.full(3, 0.1), box[:2], F2, 4),
+                                  [True, False, False])
