@@ -101,11 +101,14 @@ def plot_amplitudes(runs, sigma, path, title):
     styles = {"sph": "-", "dtfe": "--"}
     nxs = sorted({r["n_x"] for r in runs})
     colours = dict(zip(nxs, ("C0", "C1", "C2", "C3", "C4")))
+    variants = sorted({" ".join(r.get("overrides", [])) for r in runs} - {""})
+    shade = {v: f"C{5 + k % 5}" for k, v in enumerate(variants)}   # one colour per override
     for r in runs:
         low = f" {' '.join(r['overrides'])}" if r.get("overrides") else ""
         low += " (cut short)" if r.get("partial") else ""
         ax.semilogy(r["curve"]["t"], r["curve"]["M"], styles.get(r["estimator"], ":"),
-                    color=colours[r["n_x"]], lw=0.8 if r.get("overrides") else 1.6,
+                    color=shade.get(" ".join(r.get("overrides", [])), colours[r["n_x"]]),
+                    lw=0.8 if r.get("overrides") else 1.6,
                     label=f"{r['estimator'].upper()} n_x = {r['n_x']}{low}")
     tt = np.linspace(0.2, 1.0, 10)
     ax.semilogy(tt, 0.008 * np.exp(sigma * (tt - 0.2)), "k:", lw=2,
