@@ -9,6 +9,7 @@ Outputs (experiments/output/sod/): sod.png (profiles), sod.json (L1 errors, step
 energy error). L1 is the mean over particles in the window of |q - q_exact|.
 
     python experiments/sod.py [--n 20480] [--estimators sph dtfe dtfe:bcc sph:bcc]
+        [--set hydro.balsara=true]
 
 ``dtfe:bcc`` starts from BCC lattice cubes (``ic.arrangement = "bcc"``, 19456 particles for
 --n 20480), the start DTFE sees as uniform, instead of SPH glass cubes.
@@ -32,9 +33,9 @@ from hydro.analytic import riemann  # noqa: E402
 WINDOW = (0.5, 1.6)
 
 
-def run(estimator, n, t_end=0.2, arrangement="glass"):
+def run(estimator, n, t_end=0.2, arrangement="glass", overrides=()):
     r = S.load("sod", [f"ic.n={n}", f"hydro.estimator='{estimator}'", f"run.t_end={t_end}",
-                       f"ic.arrangement='{arrangement}'"])
+                       f"ic.arrangement='{arrangement}'", *overrides])
     sim, q = S.build(r)
     e0 = sim.energy()["total"]
     t0 = time.time()
@@ -49,7 +50,8 @@ def run(estimator, n, t_end=0.2, arrangement="glass"):
     xi = (x[sel] - 0.5 * ic["length"]) / sim.t
     r_ex, u_ex, p_ex = riemann.sample(left, right, sim.gamma, xi)
     rho, vx, P = sim.dens.rho[sel], p.vel[sel, 0], sim.forces.pressure[sel]
-    out = {"estimator": estimator, "arrangement": arrangement, "n": int(p.n), "steps": sim.step_count, "wall_s": wall,
+    out = {"estimator": estimator, "arrangement": arrangement, "overrides": list(overrides),
+           "n": int(p.n), "steps": sim.step_count, "wall_s": wall,
            "L1_density": float(np.mean(np.abs(rho - r_ex))),
            "L1_velocity": float(np.mean(np.abs(vx - u_ex))),
            "L1_pressure": float(np.mean(np.abs(P - p_ex))),
@@ -65,6 +67,8 @@ def main():
     ap.add_argument("--estimators", nargs="+", default=["sph", "dtfe"],
                     help="estimators, each optionally with its start: sph, dtfe, dtfe:bcc, "
                          "sph:bcc (glass cubes, or BCC lattices: ic.arrangement)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="scene override for every run, e.g. --set hydro.balsara=true")
     ap.add_argument("--out", default="experiments/output/sod")
     a = ap.parse_args()
     out = Path(a.out)
@@ -73,7 +77,7 @@ def main():
     for spec in a.estimators:
         est, _, arrangement = spec.partition(":")
         print(f"sod: {est} on {arrangement or 'glass'}, N = {a.n} ...", flush=True)
-        res, prof, exact = run(est, a.n, arrangement=arrangement or "glass")
+        res, prof, exact = run(est, a.n, arrangement=arrangement or "glass", overrides=a.set)
         print(json.dumps({k: v for k, v in res.items() if k != "timing"}), flush=True)
         results.append(res)
         profiles[spec] = prof
