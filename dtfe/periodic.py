@@ -406,15 +406,16 @@ def _finish(pts, imgs, S, nbr, keep, geom, n, box, stats):
     new[idx] = np.arange(idx.size)
     nb2 = np.where(nbr[idx] >= 0, new[np.maximum(nbr[idx], 0)], -1)
     # a polytope's label is its smallest simplex index, which is kept with it
-    return _result(pts, imgs, S[idx], nb2, vol[idx], new[labels[idx]], n, box, stats)
+    return _result(pts, imgs, S[idx], nb2, vol[idx], new[labels[idx]], n, box, stats, merged)
 
 
 class _NotClosed(ValueError):
     """The kept simplices do not tile the torus."""
 
 
-def _result(pts, imgs, S, nbr, vol, labels, n, box, stats):
-    err = _closure_error(vol, S, n, box, labels)
+def _result(pts, imgs, S, nbr, vol, labels, n, box, stats, merged=1):
+    # without merged polytopes every simplex is its own: the plain sum (no share gathers)
+    err = _closure_error(vol, S, n, box, labels if merged else None)
     stats["closure_error"] = float(err)
     stats["ghosts"] = int(imgs.orig.size - n)
     if err > 1e-8:
@@ -534,9 +535,9 @@ def _repair(x, box, tree, imgs, pts, S, nbr, geom, touches, dirty, seed_o, seed_
     c_final = np.concatenate([cen[clean_idx]] + acc_cen)
     r2_final = np.concatenate([r2[clean_idx]] + acc_r2)
     f_final = np.concatenate([flat[clean_idx], np.zeros(acc.shape[0], dtype=bool)])
-    labels, _ = polytope_labels(final_pts, S_final, nb_final, c_final, r2_final, f_final,
-                                atol=OFFSET_TOL * box.max())
-    return _result(final_pts, imgs, S_final, nb_final, v_final, labels, n, box, stats)
+    labels, merged = polytope_labels(final_pts, S_final, nb_final, c_final, r2_final, f_final,
+                                     atol=OFFSET_TOL * box.max())
+    return _result(final_pts, imgs, S_final, nb_final, v_final, labels, n, box, stats, merged)
 
 
 def _simplex_hash(S):
