@@ -128,3 +128,30 @@ def test_df_disk_matches_its_targets_and_stays_put():
     assert chi2(1.0) < bound
     # 20 % too much radial velocity: measured 136
     assert chi2(1.2) > 2 * bound
+
+
+def test_hot_centre_draws_only_bound_orbits():
+    """The radial-energy exponential is truncated where the apocentre would pass the
+    potential table's end: a disk whose central sigma_R (60 km/s e^(-R/R_d), against an
+    escape speed from the centre of the cored halo's table of about 80 km/s) would otherwise
+    draw unbound orbits. Before the truncation such orbits were placed out to 2^200 R_L (the
+    disk scene had 6 of 2e4 stars at 1e57-1e59 kpc). Every star now lies inside the table, its
+    energy below Phi_eff at the table's end, and the cold bulk is drawn as before (for
+    e_max > 38 the truncated inverse CDF is -log1p(-u) to the last bit). Without the
+    truncation 4578 of these 20000 stars were placed beyond the table, out to 3.5e60 kpc."""
+    pot = halo_potential()
+    Rd, Rmax, n = 1.0, 5.0, 20000
+    tgt = lambda R: np.where(R <= Rmax, np.exp(-R / Rd), 0.0)
+    s2 = lambda R: 60.0 ** 2 * np.exp(-R / Rd)
+    R, vR, vphi, info = D.sample_disk(pot, tgt, s2, Rmax, n, np.random.default_rng(8),
+                                      n_iter=2, n_fit=20000)
+    E = 0.5 * (vR ** 2 + vphi ** 2) + pot.phi(R)
+    L = R * vphi
+    cap = pot.phi(pot.r_end) + 0.5 * (L / pot.r_end) ** 2
+    assert np.isfinite(R).all() and R.max() < pot.r_end
+    assert (E <= cap * (1 + 1e-12)).all()
+    # the hot centre does reach the truncation: some orbits have apocentres beyond 2 R_max
+    r_p, r_a = D.turning_points(pot, L, E, info["R_L"])
+    assert (r_a > 2 * Rmax).sum() > 10
+    u = np.linspace(0.01, 0.99, 99)
+    assert np.array_equal(-np.log1p(u * np.expm1(-38.5)), -np.log1p(-u))

@@ -14,7 +14,8 @@ warm disk, in guiding-centre form:
 with the guiding radius R_L drawn from a tabulated density p(R_L) (the target surface
 density to begin with, then corrected until the disk's actual Sigma(R) matches the target:
 ``DiskDF.correct``) and the radial energy E_R above the circular orbit exponential
-with mean sigma^2(R_L), the parameter of the radial dispersion (Shu's f ~ exp(-E_R/sigma^2);
+with mean sigma^2(R_L), the parameter of the radial dispersion (Shu's f ~ exp(-E_R/sigma^2),
+truncated at the energy whose apocentre is the potential table's end, so every orbit is bound;
 the density of states 1/Omega_R(E, L) is left out, which makes the DF a slightly different
 function of the integrals and changes nothing about stationarity). <E_R>(R_L) starts as the
 target sigma_R^2 and is corrected like p until the stars' <v_R^2>(R) matches the target
@@ -90,11 +91,14 @@ def turning_points(pot: PlanarPotential, L, E, R_L):
         lo = np.where(inside, lo, mid)
     r_p = hi
     lo, hi = R_L.copy(), 2.0 * R_L
-    for _ in range(200):                      # expand until the apocentre is bracketed
+    for _ in range(64):                       # expand until the apocentre is bracketed
         out = excess(hi) > 0
         if not out.any():
             break
         hi = np.where(out, 2.0 * hi, hi)
+    else:
+        raise ValueError(f"{int(out.sum())} orbit(s) unbound in the planar potential (E above "
+                         "Phi_eff at 2^64 R_L); cap their radial energy (sample_disk does)")
     for _ in range(_BISECT):
         mid = 0.5 * (lo + hi)
         inside = excess(mid) > 0
@@ -202,11 +206,21 @@ def sample_disk(pot: PlanarPotential, target_sigma, target_s2, R_max, n, rng, n_
     def orbits(m, gen):
         u_R, u_E, u_ph = gen.random(m), gen.random(m), gen.random(m)
         sign = np.where(gen.random(m) < 0.5, -1.0, 1.0)
-        return u_R, -np.log1p(-u_E), u_ph, sign     # E_R / <E_R> ~ Exp(1)
+        return u_R, u_E, u_ph, sign
 
-    def draw(u_R, e, u_ph, sign):
+    r_cap = pot.r_end
+
+    def draw(u_R, u_E, u_ph, sign):
+        # E_R / <E_R> ~ Exp(1), truncated where the apocentre would pass the potential
+        # table's end: a hot centre's exponential tail holds unbound orbits (seen: 6 of 2e4
+        # disk stars placed at 1e57-1e59 kpc). Where e_max > 38 the truncation is below
+        # round-off, and e is -log1p(-u_E) to the last bit.
         R_L = np.maximum(df.draw(u_R), 1e-6 * R_max)
-        return R_L, place_on_orbits(pot, R_L, e * df.sigma2(R_L), u_ph, sign)
+        s2, vc2 = df.sigma2(R_L), pot.vc2(R_L)
+        e_max = (pot.phi(r_cap) + 0.5 * R_L ** 2 * vc2 / r_cap ** 2 - pot.phi(R_L)
+                 - 0.5 * vc2) / s2
+        e = -np.log1p(u_E * np.expm1(-e_max))
+        return R_L, place_on_orbits(pot, R_L, e * s2, u_ph, sign)
 
     fit = orbits(n_fit, np.random.default_rng(rng.integers(2 ** 63)))
     res = []

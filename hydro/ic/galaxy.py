@@ -100,8 +100,9 @@ from .basic import cache_dir
 _GYR = GYR / CODE.time            # 1 Gyr in code time units
 _MYR = MYR / CODE.time
 
-GALAXY_VERSION = 3      # 2: the settled galaxy's net momentum and centre-of-mass offset removed
+GALAXY_VERSION = 4      # 2: the settled galaxy's net momentum and centre-of-mass offset removed
                         # 3: the stellar disk drawn from a distribution function (disk_df)
+                        # 4: its radial energies truncated to bound orbits (disk_df)
 TOOMRE_STELLAR = 3.36            # Q = sigma_R kappa / (3.36 G Sigma) for a stellar disk
 
 #: SPH settings of the settling run (the scene's [hydro] values where it has them)
