@@ -423,6 +423,10 @@ def _check_together(r: dict, source, overridden) -> None:
         raise InputError(f"{w('hydro', 'dt_min')} = {show(r['hydro']['dt_min'])}: not below "
                          f"run.t_end = {show(r['run']['t_end'])}; lower dt_min")
     run = q["run"]
+    if run["timestepping"] == "block" and hyd["balsara"] and hyd["viscosity"]:
+        raise InputError(f"{w('hydro', 'balsara')} = true: the shear switch needs every "
+                         "particle's full set of viscosity pairs, which block substeps do not "
+                         "build; use run.timestepping = 'global' or hydro.balsara = false")
     if run["timestepping"] == "block":
         dt_max = block_dt_max(q)
         for k in ("t_end", "snapshot_every"):

@@ -127,6 +127,10 @@ class Simulation:
         self.rng = np.random.default_rng(seed)
         if timestepping not in ("global", "block"):
             raise ValueError(f"timestepping must be 'global' or 'block'; got {timestepping!r}")
+        if timestepping == "block" and viscosity is not None and viscosity.balsara:
+            raise ValueError("the Balsara shear switch needs every particle's full set of "
+                             "viscosity pairs, which block substeps do not build; use "
+                             "timestepping='global' or Viscosity(balsara=False)")
         self.blocks = (BlockTimeline(particles.n, dt_max, max_level, limiter)
                        if timestepping == "block" else None)
         self._needs_levels = self.blocks is not None

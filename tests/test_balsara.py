@@ -84,3 +84,14 @@ def test_switch_removes_shear_heating_and_keeps_compression(name, shear_bound):
     assert heating(shear, False) > 0 and heating(squeeze, False) > 0
     assert heating(shear, True) / heating(shear, False) < shear_bound
     assert heating(squeeze, True) / heating(squeeze, False) > 0.97
+
+
+def test_switch_with_block_steps_is_refused():
+    """Block substeps build only the pairs that touch the active particles, so an inactive
+    neighbour's f would come from part of its pairs: refused with the remedy."""
+    from hydro.particles import Particles
+    from hydro.simulation import Simulation
+    x = glass(512, 1.0, seed=2)
+    p = Particles(x, np.zeros_like(x), 1.0 / len(x), 1.0)
+    with pytest.raises(ValueError, match="timestepping='global' or Viscosity"):
+        Simulation(p, "sph", box=1.0, viscosity=Viscosity(balsara=True), timestepping="block")

@@ -200,6 +200,7 @@ def test_scene_dwarf_small_builds_and_steps():
     (["ic.settle_dt_max='3 Myr'"], "must divide settle_time"),
     (["ic.star_sfr_timescale='3 Gyr'"], "no meaning with star_ages"),
     (["hydro.n_neighbours=60000"], "not fewer than the 20000 gas"),
+    (["hydro.balsara=true"], "shear switch needs every particle's full set"),
 ])
 def test_galaxy_scene_checks(overrides, needle):
     from hydro import scene as S
