@@ -83,16 +83,13 @@ def run(estimator, n_x, t_end, overrides=(), log_every=200, partial=None):
     return out, np.array(ts), np.array(Ms), fields
 
 
-def profile_overrides(overrides):
-    """The layer parameters among --set's ic.* overrides (rho_1, rho_2, u_1, u_2, smoothing,
-    pressure), for the linear theory of the profile actually run."""
-    keys = ("rho_1", "rho_2", "u_1", "u_2", "smoothing", "pressure")
-    out = {}
-    for o in overrides:
-        k, _, v = o.partition("=")
-        if k.startswith("ic.") and k[3:] in keys:
-            out[k[3:]] = float(v)
-    return out
+def profile_rate(overrides) -> float:
+    """Linear theory's growth rate of the profile these scene overrides give (the scene's
+    own resolution of the ic.* layer keys and hydro.gamma, so any spelling --set accepts)."""
+    r = S.load("kelvin-helmholtz", list(overrides))
+    layers = {k: float(r["ic"][k]) for k in ("rho_1", "rho_2", "u_1", "u_2", "smoothing",
+                                            "pressure")}
+    return KH.growth_rate(gamma=float(r["hydro"]["gamma"]), **layers).real
 
 
 def plot_amplitudes(runs, sigma, path, title):
@@ -220,7 +217,7 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     if a.combine:
         return combine([Path(d) for d in a.combine], out)
-    sigma = KH.growth_rate(**profile_overrides(a.set)).real
+    sigma = profile_rate(a.set)
     print(f"linear growth rate of the profile: {sigma:.4f}", flush=True)
     results, curves, fields = [], {}, {}
     for n_x in a.nx:
