@@ -90,6 +90,9 @@ def _fmt_duration(s):
     return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
 
 
+#: the per-particle datasets a snapshot holds besides the particles' registered fields
+PER_PARTICLE_OUTPUTS = ("Acceleration", "TimestepCap", "TimeBin", "TimeBinEnd")
+
 #: keys that may differ between a run and its --resume (everything else must match)
 RESUMABLE_KEYS = (("run", "t_end"), ("run", "snapshot_every"), ("run", "log_every"),
                   ("run", "max_steps"), ("run", "output"))
@@ -177,12 +180,14 @@ class Runner:
         if resume and overwrite:
             raise InputError("--resume and --overwrite exclude each other: --resume continues "
                              "the run in the folder, --overwrite deletes it")
+        start = None
         if resume:
-            resume_from = self._check_resume()
+            snap = self._read_resume_snapshot(self._check_resume())
+            start = self._resume_start(snap)
         else:
             self._claim_folder(overwrite)
             self.run_id = time.strftime("%Y%m%dT%H%M%S") + "-" + secrets.token_hex(3)
-        self.sim, self.q = S.build(resolved)
+        self.sim, self.q = S.build(resolved, start)
         self.t_end = self.q["run"]["t_end"]
         self.every = self.q["run"]["snapshot_every"]
         self.snap_index = 0
@@ -196,7 +201,7 @@ class Runner:
             info = {**info, **self._saved_info, "code_version": __version__}
         self.params = {S.RUN_INFO: info, **resolved}
         if resume:
-            self._resume(resume_from)
+            self._resume(snap)
         (self.out / "params.toml").write_text(S.to_toml(self.params))
 
     # ------------------------------------------------------------------ the run folder
@@ -304,10 +309,11 @@ class Runner:
         gas_fields.update(sim.estimator.restart_fields())
         effects_state = {e.name: e.state() for e in sim.effects if hasattr(e, "state")}
         state = {"RunId": self.run_id, "Step": sim.step_count, "RNG": sim.rng.bit_generator.state,
+                 "ParticleFields": list(p.fields),
                  "SnapshotIndex": self.snap_index, "NextSnapshot": self.next_snap,
                  "Effects": effects_state, "Simulation": sim.describe(),
                  "Timing": sim.timing, "EffectTiming": sim.effect_timing}
-        fields = {"Acceleration": sim.acc, "TimestepCap": sim._dt_cap}
+        fields = {"Acceleration": sim.acc, "TimestepCap": sim._dt_cap}   # PER_PARTICLE_OUTPUTS
         if sim.blocks is not None:
             state["Blocks"] = sim.blocks.state()
             gas_fields["DensityRate"] = sim._rho_rate
@@ -328,12 +334,29 @@ class Runner:
         self.last_snapshot_time = sim.t
         return path
 
-    def _resume(self, path):
+    @staticmethod
+    def _read_resume_snapshot(path) -> Snapshot:
         try:
-            snap = Snapshot(path)
+            return Snapshot(path)
         except (OSError, ValueError) as e:
             raise InputError(f"{path} cannot be read ({e}); delete it to resume from the "
                              "snapshot before it") from None
+
+    @staticmethod
+    def _resume_start(snap: Snapshot):
+        """(Particles, box) to build the resumed simulation on instead of the scene's initial
+        condition, or None where the snapshot cannot tell its particle fields apart from
+        its gas outputs (written before State/ParticleFields, with gas only): then the
+        initial condition is built and replaced as before."""
+        names = snap.state.get("ParticleFields")
+        if names is None:
+            if len(snap.kinds) < 2:
+                return None
+            names = [k for k in snap.common_fields() if k not in PER_PARTICLE_OUTPUTS]
+        return snap.particles(field_names=names), snap.box
+
+    def _resume(self, snap: Snapshot):
+        path = snap.path
         sim = self.sim
         extra = ["Acceleration", "TimestepCap"] + (["TimeBin", "TimeBinEnd"]
                                                    if sim.blocks is not None else [])

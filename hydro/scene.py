@@ -647,21 +647,12 @@ def kh_rows(n: int) -> int:
     return max(8, int(round(np.sqrt(n * np.sqrt(3.0) / 2.0))))
 
 
-def build(resolved: dict):
-    """A ready-to-run hydro.Simulation for a resolved scene.
-
-    Where the scene asks for an energy (a glass at a temperature, the Sedov blast energy),
-    the specific energies are converted to entropies with the estimator's own density at
-    t = 0 (not the nominal one), so the run starts with the energy the scene asks for.
-    """
+def _initial_condition(q, system):
+    """(Particles, box, u_initial, p_initial) of the scene's [ic] (u/p_initial None where the
+    entropies are final)."""
     from . import ic as IC
-    from .effects import make_effect
-    from .forces import Viscosity
     from .particles import Particles
-    from .simulation import Simulation
     from .thermo import entropy_from_pressure, specific_energy
-    q = quantities(resolved)
-    system = U.get_system(q["units"]["system"])
     h = q["hydro"]
     box = q["domain"]["box"]
     box = np.broadcast_to(box, (3,)).copy() if box.size == 1 else box
@@ -723,6 +714,29 @@ def build(resolved: dict):
                                                  **{k: icq[k] for k in keys})
     else:  # pragma: no cover - resolve() refuses unknown kinds
         raise ValueError(kind)
+    return particles, box, u0, p0
+
+
+def build(resolved: dict, start=None):
+    """A ready-to-run hydro.Simulation for a resolved scene, and the scene's quantities.
+
+    Where the scene asks for an energy (a glass at a temperature, the Sedov blast energy),
+    the specific energies are converted to entropies with the estimator's own density at
+    t = 0 (not the nominal one), so the run starts with the energy the scene asks for.
+
+    ``start`` = (Particles, box or None), e.g. a snapshot's, replaces the initial condition:
+    a resumed run needs none (and a galaxy's takes up to an hour to settle when not cached).
+    """
+    from .effects import make_effect
+    from .forces import Viscosity
+    from .simulation import Simulation
+    q = quantities(resolved)
+    system = U.get_system(q["units"]["system"])
+    h = q["hydro"]
+    if start is None:
+        particles, box, u0, p0 = _initial_condition(q, system)
+    else:
+        (particles, box), u0, p0 = start, None, None
     rho_floor, _ = _mass_density(h["rho_floor"], q, system)
     est_params = ({"n_neighbours": h["n_neighbours"], "rho_floor": rho_floor,
                    "mass_form": h["sph_mass_form"]}
@@ -731,7 +745,7 @@ def build(resolved: dict):
             else None)
     effects = [make_effect(name, p) for name, p in q["effects"].items()]
     sim = Simulation(particles, h["estimator"], box=box if q["domain"]["periodic"] else None,
-                     gamma=gamma, viscosity=visc, effects=effects, units=system,
+                     gamma=h["gamma"], viscosity=visc, effects=effects, units=system,
                      courant=h["courant"], acc_factor=h["acc_factor"], dt_min=h["dt_min"],
                      seed=q["run"]["seed"], estimator_params=est_params,
                      u_initial=u0, p_initial=p0, timestepping=q["run"]["timestepping"],

@@ -185,6 +185,7 @@ class Snapshot:
             if not parts:
                 raise ValueError(f"{self.path} holds no particles")
         self._parts = parts
+        self.kinds = [p[0] for p in parts]       # the particle kinds present, in file order
 
     def particles(self, field_names=()) -> Particles:
         """All particles as a Particles object; ``field_names`` are carried as fields."""
@@ -201,6 +202,13 @@ class Snapshot:
             if all(name in p[6] for p in self._parts):
                 fields[name] = np.concatenate([p[6][name] for p in self._parts])
         return Particles(pos, vel, mass, ent, kind, ids, fields)
+
+    def common_fields(self) -> list:
+        """The datasets every particle group holds besides the base ones (the particles'
+        registered fields and per-particle outputs such as Acceleration; with gas only,
+        the gas outputs as well)."""
+        names = [set(p[6]) for p in self._parts]
+        return [k for k in self._parts[0][6] if all(k in n for n in names)]
 
     def gas(self, name):
         """A gas field by its dataset name (e.g. "Density")."""

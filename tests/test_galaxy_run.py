@@ -44,7 +44,7 @@ def test_dwarf_small_forms_stars_and_conserves():
     assert P < 2 * p.mass.sum() * om2 * d * t
 
 
-def test_dwarf_small_resumes_bit_for_bit(tmp_path):
+def test_dwarf_small_resumes_bit_for_bit(tmp_path, monkeypatch):
     """Block steps with gravity, star formation, PP feedback and the FUV field, whose trees
     are kept between substeps and refreshed (hydro.effects.gravity, uv_field): stopped at a
     synchronisation point and resumed, the run ends in the same state bit for bit. (dt_max
@@ -60,6 +60,17 @@ def test_dwarf_small_resumes_bit_for_bit(tmp_path):
     first = Runner(r, out=tmp_path / "r", quiet=True)
     first.run(max_steps=3)
     assert first.sim.synchronised and 0 < first.sim.t < 0.5 * first.t_end
+    # the resumed run is built on the snapshot's particles: no galaxy IC (a settling of up
+    # to an hour when not cached); snapshots written before the field list name the same
+    # fields (those in every particle group, less the per-particle outputs)
+    from hydro.ic import galaxy as G
+    from hydro.snapshot import Snapshot
+    last = Snapshot(sorted((tmp_path / "r").glob("snapshot_*.hdf5"))[-1])
+    listed = last.state["ParticleFields"]
+    assert {"BirthTime", "PPEntropy", "Potential", "InitialMass"} <= set(listed)
+    del last.state["ParticleFields"]
+    assert sorted(Runner._resume_start(last)[0].fields) == sorted(listed)
+    monkeypatch.setattr(G, "build", None)
     again = Runner(r, out=tmp_path / "r", resume=True, quiet=True)
     again.run()
     uv = next(x for x in again.sim.effects if x.name == "uv_field")

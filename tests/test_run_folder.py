@@ -57,7 +57,7 @@ def test_resume_checks_before_building(tmp_path, monkeypatch):
     import hydro.scene
     calls = []
     real_build = hydro.scene.build
-    monkeypatch.setattr(hydro.scene, "build", lambda r: calls.append(1) or real_build(r))
+    monkeypatch.setattr(hydro.scene, "build", lambda r, *a: calls.append(1) or real_build(r, *a))
     r = S.load("two-phase-box-small", OV)
     for folder in (tmp_path / "missing", tmp_path):
         with pytest.raises(InputError, match="--resume: no snapshot_NNNN.hdf5"):
