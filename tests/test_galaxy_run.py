@@ -58,8 +58,11 @@ def test_dwarf_small_resumes_bit_for_bit(tmp_path, monkeypatch):
     straight = Runner(r, out=tmp_path / "s", quiet=True)
     straight.run()
     first = Runner(r, out=tmp_path / "r", quiet=True)
-    first.run(max_steps=3)
-    assert first.sim.synchronised and 0 < first.sim.t < 0.5 * first.t_end
+    first.run(max_steps=10)           # stops at the synchronisation point of 10 Myr
+    assert first.sim.synchronised and 0 < first.sim.t < 0.8 * first.t_end
+    # live pressure particles in the snapshot (measured 10): the resumed simulation's setup
+    # meets them (the cooling effect once computed forces before the feedback was set up)
+    assert (first.sim.particles.fields["PPEntropy"] > 0).sum() >= 5
     # the resumed run is built on the snapshot's particles: no galaxy IC (a settling of up
     # to an hour when not cached); snapshots written before the field list name the same
     # fields (those in every particle group, less the per-particle outputs)

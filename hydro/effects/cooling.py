@@ -115,7 +115,8 @@ class Cooling(Effect):
 
     def _update_fields(self, sim):
         if sim.dens is None:
-            sim.compute()
+            # the density only: forces wait for every effect's setup (Simulation.__init__)
+            sim._density()
         n_H, u_cgs = self._state(sim)
         from ..ism import temperature_from_energy
         T = temperature_from_energy(self.model, n_H, u_cgs, G0=self._G0(sim))
