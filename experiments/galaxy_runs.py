@@ -25,6 +25,9 @@ JOBS = {
     "dwarf-small-pp": ("dwarf-small", [], "1300 Myr", 300),
     # ... at the seed's N (1e5 + 1e5): hours per Gyr, resumed over sessions
     "dwarf-pp": ("dwarf", [], "1300 Myr", 300),
+    # not in the seed: twice its feedback energy (eps_sn 0.2), whether stronger kicks give the
+    # ch. 4 bursts that eps_sn 0.1 does not here
+    "dwarf-small-pp2x": ("dwarf-small", ["effects.feedback.eps_sn=0.2"], "1300 Myr", 300),
     # ch. 4: the dwarf without supernova feedback (FUV still on) [L1314-L1316]
     "dwarf-small-nofb": ("dwarf-small", ["effects.feedback.eps_sn=0"], "600 Myr", 200),
     # ch. 2.6: the disk's four thermal models without SN [L617-L640], at 1/5 of its N
