@@ -223,7 +223,7 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
              h_guess=None, symmetrized: bool = False, neighbours: bool = True,
              pairs: bool = False, tol: float = 1e-13, max_iter: int = 100, sort: bool = True,
              leaf_size: int = 12, threads: int | None = None, active=None,
-             mass_form: str = "mean") -> Estimate:
+             mass_form: str = "mean", reuse=None) -> Estimate:
     """SPH density with adaptive smoothing lengths (seed eqs. 2.3, 2.6, 2.8, 7.2).
 
     Parameters
@@ -250,6 +250,12 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
         "own" the floor's cap H_max = (N_nb m_i / (c_D rho_tilde))^(1/D), the residual and
         the check n_neighbours > 32/3 m_i / M_i are per particle; f_i (eq. 2.8) has the same
         form in both (M_i does not depend on positions). See sph.smoothing.
+    reuse : None (build a tree) or the ``tree`` of an earlier estimate of the same particles
+        in the same box (e.g. the last substep's): its topology is kept and its node boxes
+        refit at these positions (sph.tree.refit, no sort). Results equal those with a new
+        tree to round-off (the sums follow the tree's order); the searches slow down as the
+        particles drift from the order of its build, so the caller builds anew from time
+        to time (hydro.estimators.sph_estimator does after 0.5 N active updates).
 
     Active subset. With ``active`` = A, h_i (eq. 2.6), rho_i (eq. 2.3), d rho_i / d h_i and
     f_i (eq. 2.8) are solved for i in A only; every particle's position and mass still enter
@@ -292,7 +298,12 @@ def estimate(positions, masses, n_neighbours: float = 50, box=None, rho_floor: f
     # are computed for a reference Mr (the heaviest particle's, or the mean one) and scaled
     # per particle by (Mr_i / Mr_ref)^(1/D), which is exactly 1 when all Mr are equal
     cvol = smoothing.volume_constant(ndim)
-    t = _tree.build(x, b, leaf_size=leaf_size, sort=sort)
+    if reuse is None:
+        t = _tree.build(x, b, leaf_size=leaf_size, sort=sort)
+    else:
+        if not (np.array_equal(reuse.box, np.full(ndim, np.inf) if b is None else b)):
+            raise ValueError("reuse: the tree was built for another box; build a new one")
+        t = _tree.refit(reuse, x)
     if mass_form == "mean":
         Mr = float(m.mean() * n_neighbours)
         Mr_rows, scale = Mr, 1.0

@@ -195,6 +195,25 @@ def build(x: np.ndarray, box, leaf_size: int = 12, sort: bool = True) -> Tree:
     return Tree(pos, perm, row_orig, start, end, child, leaves, center, half, b, 0.5 * b)
 
 
+def refit(tree: Tree, x: np.ndarray) -> Tree:
+    """The tree's topology (its build's Morton order, nodes and leaves) at new positions x of
+    the same particles, with every node's box made tight around its members' new positions.
+
+    Queries stay exact at any positions, since a node's box bounds its members wherever they
+    have moved (a member that crossed a periodic face widens its node's box to the whole
+    side, which only disables pruning there); they get slower as the particles drift from
+    the order of the build, which is the caller's cue to build anew. Sums come in the tree's
+    order, so results equal those of a new tree to round-off, not bit for bit. O(N + nodes):
+    a gather and one pass over the nodes, no sort (about a tenth of a build)."""
+    if x.shape != tree.pos.shape:
+        raise ValueError(f"refit needs positions of the tree's {tree.pos.shape[0]} particles in "
+                         f"{tree.pos.shape[1]} dimensions; got {x.shape} (build a new tree when "
+                         "particles are added or removed)")
+    pos = np.ascontiguousarray(x[tree.row_orig])
+    center, half = _node_boxes(pos, tree.perm, tree.start, tree.end, tree.child)
+    return tree._replace(pos=pos, center=center, half=half)
+
+
 @njit(cache=True, inline="always")
 def wrap(dx, box, hbox):
     """Minimum-image component (|dx| < box on input); a no-op for an open set (box = inf)."""

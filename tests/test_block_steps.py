@@ -72,10 +72,14 @@ def test_block_steps_on_one_level_are_global_steps():
         np.testing.assert_array_equal(getattr(glob.particles, name), getattr(block.particles, name))
 
 
-def _sedov(mode, limiter="4.0", n=4096, t_end=0.02):
+def _sedov(mode, limiter="4.0", n=4096, t_end=0.02, rebuild_fraction=None, out=None):
     r = S.load("sedov", [f"ic.n={n}", f"run.timestepping='{mode}'", f"run.limiter={limiter}",
                          f"run.t_end={t_end}", "run.snapshot_every=0.01"])
     sim, _ = S.build(r)
+    if rebuild_fraction is not None:
+        sim.estimator.rebuild_fraction = rebuild_fraction
+    if out is not None:
+        out.append(sim)
     E0 = sim.energy()["total"]
     steps = 0
     while sim.t < t_end * (1 - 1e-12):
@@ -100,6 +104,20 @@ def test_sedov_with_block_steps_and_the_limiter():
     assert abs(R_b / R_g - 1) < 1e-3 and abs(dE_b) < 2.5e-3
     assert upd_b < 0.2 * upd_g
     assert dE_off < -1.4e-2 and R_off / R_g - 1 < -0.7e-2
+
+
+def test_kept_density_tree_changes_only_round_off():
+    """The SPH tree kept between substeps and refit (hydro.estimators.sph_estimator) against
+    a new tree on every substep (rebuild_fraction 0): the blast's radius and energy error
+    agree to round-off amplified over the run, while most substeps refit."""
+    kept, new = [], []
+    R_k, dE_k, upd_k = _sedov("block", out=kept)
+    R_n, dE_n, upd_n = _sedov("block", rebuild_fraction=0.0, out=new)
+    ek, en = kept[0].estimator, new[0].estimator
+    assert en.refits == 0 and ek.refits > 2 * ek.builds    # measured: 71 refits, 16 builds
+    assert upd_k == upd_n
+    # measured: R_K equal to the last bit, |Delta dE| 2.2e-16
+    assert abs(R_k / R_n - 1) < 1e-12 and abs(dE_k - dE_n) < 1e-12
 
 
 def test_block_steps_resume_bit_for_bit(tmp_path):

@@ -236,3 +236,37 @@ def test_small_periodic_box_supports_near_half_the_box(ndim):
         np.testing.assert_array_equal(est.pairs.i[o], I)
         np.testing.assert_array_equal(est.pairs.j[o], J)
         np.testing.assert_allclose(est.pairs.dx[o], dx, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("ndim, box", CASES)
+@pytest.mark.parametrize("move", ["drift", "shuffle"])
+def test_reused_tree_gives_the_new_trees_results(ndim, box, move):
+    """A tree refit at moved positions (sph.tree.refit, what block substeps use) gives the
+    results of a new tree: h and rho to round-off (the sums' order follows the tree), the
+    same pairs and gather counts. "drift" moves every particle by up to 0.3 h (some cross a
+    periodic face); "shuffle" gives every row another particle's position, so the kept
+    order is no order at all: slower searches, the same answers."""
+    x0, m, h0, _, rng = _set(ndim, box)
+    old = sph.estimate(x0, m, box=box, h_guess=h0).tree
+    if move == "drift":
+        x = x0 + 0.3 * h0[:, None] * rng.uniform(-1, 1, x0.shape)
+        x = np.mod(x, box) if box is not None else x
+        if box is not None:
+            assert (np.abs(x - x0) > 0.5).any()             # crossed a face
+    else:
+        x = x0[rng.permutation(N)]
+    for A in (None, _active(0.1, x, rng)):
+        new = sph.estimate(x, m, box=box, h_guess=h0, pairs=True, active=A)
+        kept = sph.estimate(x, m, box=box, h_guess=h0, pairs=True, active=A, reuse=old)
+        sel = slice(None) if A is None else A
+        np.testing.assert_allclose(kept.h[sel], new.h[sel], rtol=1e-12, atol=0)
+        np.testing.assert_allclose(kept.rho[sel], new.rho[sel], rtol=1e-12, atol=0)
+        np.testing.assert_array_equal(kept.neighbours.counts, new.neighbours.counts)
+        for e in (kept, new):
+            e.key = np.sort(e.pairs.i * N + e.pairs.j)
+        np.testing.assert_array_equal(kept.key, new.key)
+        assert kept.tree.start is old.start               # the same topology, refit
+    with pytest.raises(ValueError, match="another box"):
+        sph.estimate(x0, m, box=2.0 if box is None else None, h_guess=h0, reuse=old)
+    with pytest.raises(ValueError, match="refit needs positions"):
+        sph.estimate(x[:-1], m[:-1], box=box, h_guess=h0[:-1], reuse=old)

@@ -128,12 +128,22 @@ class SPHEstimator(Estimator):
     support at N_nb of its own masses, independent of the masses elsewhere (sph.smoothing has
     the measured trade-off: "own" is right where masses differ region by region, "mean"
     settles better in a fine mixture).
+
+    Block time steps keep the tree between substeps (rebuild_fraction f, as the gravity
+    tree's): it is built anew where every particle is active (each global step and each
+    synchronisation point) and on the substep after that (a run resumed at a
+    synchronisation point has no tree, so the straight run builds there too and the two
+    stay identical bit for bit), where the particle count changed or the order did
+    (reindex), and once the substeps since the build have made more than f N particle
+    updates; on the other substeps its node boxes are refit at the drifted positions
+    (sph.tree.refit). A substep with one active particle among 4e4 otherwise spent most
+    of its density time sorting all of them (README, "Galaxy runs").
     """
 
     name = "sph"
 
     def __init__(self, n_neighbours: float = 50, rho_floor: float = 0.0,
-                 mass_form: str = "mean"):
+                 mass_form: str = "mean", rebuild_fraction: float = 0.5):
         if not n_neighbours > 0:
             raise ValueError(f"n_neighbours must be positive; got {n_neighbours}")
         if not rho_floor >= 0:
@@ -141,9 +151,15 @@ class SPHEstimator(Estimator):
         self.n_neighbours = float(n_neighbours)
         self.rho_floor = float(rho_floor)
         self.mass_form = check_mass_form(mass_form)
+        if not rebuild_fraction >= 0:
+            raise ValueError(f"rebuild_fraction must be >= 0; got {rebuild_fraction}")
+        self.rebuild_fraction = float(rebuild_fraction)
         self._h_prev = None
         self._rho = None
         self._f = None
+        self._tree = None               # kept between substeps (see the class docstring)
+        self._since_build = np.inf      # active updates since the kept tree's build
+        self.builds = self.refits = 0
 
     #: compute(..., active=A) solves only the particles A (block time steps)
     supports_active = True
@@ -157,11 +173,23 @@ class SPHEstimator(Estimator):
         guess = self._h_prev if (self._h_prev is not None and len(self._h_prev) == n) else None
         if active is not None and (guess is None or self._rho is None or len(self._rho) != n):
             active = None                     # nothing to keep yet: a full computation
+        n_active = n if active is None else len(active)
+        t = self._tree
+        reuse = (t if t is not None and n_active < n and t.pos.shape[0] == n
+                 and self._since_build + n_active <= self.rebuild_fraction * n else None)
         t0 = time.perf_counter()
         est = sph.estimate(pos, mass, n_neighbours=self.n_neighbours, box=box,
                            rho_floor=self.rho_floor, h_guess=guess, neighbours=True, pairs=True,
-                           active=active, mass_form=self.mass_form)
+                           active=active, mass_form=self.mass_form, reuse=reuse)
         t1 = time.perf_counter()
+        self._tree = est.tree
+        if reuse is None:
+            self.builds += 1
+            # after an all-active call the next substep builds anew (class docstring)
+            self._since_build = np.inf if n_active >= n else 0
+        else:
+            self.refits += 1
+            self._since_build += n_active
         ndim = pos.shape[1]
         nb = est.neighbours
         pr = est.pairs
@@ -202,6 +230,7 @@ class SPHEstimator(Estimator):
         return est.rho[idx], est.h[idx], est.f[idx]
 
     def reindex(self, src):
+        self._tree = None                 # the particles changed: the next call builds
         if self._h_prev is not None:
             self._h_prev = self._h_prev[src]
         if self._rho is not None:
