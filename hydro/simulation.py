@@ -247,23 +247,30 @@ class Simulation:
         self._forces()
 
     # ------------------------------------------------------------------ stepping
-    def particle_timesteps(self) -> np.ndarray:
+    def particle_timesteps(self, idx=None) -> np.ndarray:
         """(N,) the step each particle's own limits allow: Courant C_cfl h_i / v_sig,i and
         C_acc sqrt(h_i / |a_i|) for gas, the effects' limits (scalars or per particle) for
-        all, and dt_max."""
+        all, and dt_max; with ``idx`` (indices) those of the particles idx only, equal to
+        the full call's [idx] (block substeps: O(|idx|) work)."""
         if self.forces is None:
             self.compute()
         p = self.particles
-        dt = np.full(p.n, self.dt_max)
-        h = self.dens.h
-        ng = h.size
-        amag = np.sqrt((self.acc[:ng] ** 2).sum(axis=1))
+        ng = self.dens.h.size
+        if idx is None:
+            dt, rows, g = np.full(p.n, self.dt_max), slice(None, ng), slice(None, ng)
+        else:
+            idx = np.asarray(idx, dtype=np.int64)
+            dt = np.full(idx.size, self.dt_max)
+            rows = np.flatnonzero(idx < ng)
+            g = idx[rows]
+        h = self.dens.h[g]
+        amag = np.sqrt((self.acc[g] ** 2).sum(axis=1))
         with np.errstate(divide="ignore"):
-            dt[:ng] = np.minimum(dt[:ng], np.minimum(self.courant * h / self.forces.vsig,
-                                                     self.acc_factor * np.sqrt(h / amag)))
+            dt[rows] = np.minimum(dt[rows], np.minimum(self.courant * h / self.forces.vsig[g],
+                                                       self.acc_factor * np.sqrt(h / amag)))
         for e in self._hooks["timestep"]:
-            dt = np.minimum(dt, self._timed(e, e.timestep))
-        return np.minimum(dt, self._dt_cap)
+            dt = np.minimum(dt, self._timed(e, e.timestep, idx))
+        return np.minimum(dt, self._dt_cap if idx is None else self._dt_cap[idx])
 
     def limit_steps(self, idx, dt):
         """Particles ``idx`` must not step longer than ``dt`` (scalar or per particle) from
@@ -408,7 +415,7 @@ class Simulation:
 
     def _new_levels(self, idx):
         """Levels for the particles ``idx`` that have just ended their steps."""
-        dt = self.particle_timesteps()[idx]
+        dt = self.particle_timesteps(idx)
         bad = dt < max(self.dt_min, self.blocks.tick)
         if bad.any() or not np.isfinite(dt).all():
             k = int(idx[np.argmin(dt)])

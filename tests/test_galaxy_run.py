@@ -84,3 +84,35 @@ def test_dwarf_small_resumes_bit_for_bit(tmp_path, monkeypatch):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     for f in ("G0", "PPEntropy", "BirthTime"):
         assert np.array_equal(a.fields[f], b.fields[f], equal_nan=True), f
+
+
+def test_step_limits_of_a_subset_equal_the_full_calls():
+    """Block substeps ask for the step limits of the particles whose steps end only
+    (Simulation.particle_timesteps(idx) and the effects' timestep(sim, idx) hooks: halo,
+    self-gravity's stars, the pressure particles' neighbours and young stars, cooling):
+    the values equal the full call's [idx] bit for bit, gas and stars, any order."""
+    r = S.load("dwarf-small", ["ic.n=1000", "ic.n_star=1000", "ic.settle_time=0",
+                               "effects.star_formation.m_ref='1e9 Msun'",
+                               "effects.star_formation.f_sf=0.3",
+                               "effects.cooling.timestep_fraction=0.3"])
+    sim, _ = S.build(r)
+    while not (sim.particles.fields["PPEntropy"] > 0).any() or not sim.synchronised:
+        sim.step()                    # to live pressure particles and young stars
+    hooks = {e.name for e in sim._hooks["timestep"]}
+    assert {"halo", "gravity", "feedback", "cooling"} <= hooks
+    full = sim.particle_timesteps()
+    own = {e.name: e.timestep(sim) for e in sim._hooks["timestep"]}
+    rng = np.random.default_rng(3)
+    n = sim.particles.n
+    limited = np.flatnonzero(np.isfinite(own["feedback"]))[::-1]
+    for idx in (rng.permutation(n)[:300], limited, np.array([n - 1, 0]), np.zeros(0, np.int64)):
+        np.testing.assert_array_equal(sim.particle_timesteps(idx), full[idx])
+        for e in sim._hooks["timestep"]:
+            np.testing.assert_array_equal(e.timestep(sim, idx), own[e.name][idx], e.name)
+    # each hook's limits vary from particle to particle where they apply (a constant or
+    # an all-inf hook would pass the comparison); measured: 2000 / 1000 / 1000 / 19 values
+    ng = sim.n_gas
+    assert np.unique(own["halo"]).size == n
+    assert np.unique(own["gravity"][ng:]).size == n - ng and np.isinf(own["gravity"][:ng]).all()
+    assert np.unique(own["cooling"][:ng]).size > 0.9 * ng
+    assert 10 < limited.size < n

@@ -59,7 +59,7 @@ class Spy(Effect):
     def sources(self, sim, dt):
         raise AssertionError("spy.sources entered")
 
-    def timestep(self, sim):
+    def timestep(self, sim, idx=None):
         raise AssertionError("spy.timestep entered")
 
 

@@ -17,8 +17,10 @@ Hooks (all optional):
 - ``reindex(sim, src)``: the particle set changed (``Simulation.convert_gas``): particle k
   is now the former particle ``src[k]``; reorder per-particle state kept outside
   ``sim.particles.fields`` (which the simulation reorders itself).
-- ``timestep(sim) -> float or (N,) array``: the largest step this effect allows (for all
-  particles, or per particle: block steps use the per-particle limits).
+- ``timestep(sim, idx=None) -> float or array``: the largest step this effect allows, for
+  all particles or per particle (block steps use the per-particle limits): one value per
+  particle of ``idx`` (an index array), or per particle of all N for idx None. Block
+  substeps ask only for the particles whose steps end, so a hook costs O(|idx|) there.
 - ``sim.active`` (indices or a slice) are the particles that get new forces in this step:
   ``accelerations`` need only be right for them.
 - ``diagnostics(sim) -> dict``: numbers for the progress line and the log.
@@ -83,7 +85,7 @@ class Effect:
     def reindex(self, sim, src):
         pass
 
-    def timestep(self, sim):
+    def timestep(self, sim, idx=None):
         return float("inf")
 
     def diagnostics(self, sim):

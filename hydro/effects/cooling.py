@@ -143,16 +143,20 @@ class Cooling(Effect):
         p.fields["Temperature"][g] = T1
         p.fields["ElectronFraction"][g] = self.model.electron_fraction(n_H, T1)
 
-    def timestep(self, sim):
+    def timestep(self, sim, idx=None):
         f = self.params["timestep_fraction"]
         if f is None or self.model is None:
             return np.inf
-        n_H, _ = self._state(sim)
         ng = sim.n_gas
-        t_cool = self.model.cooling_time(n_H, sim.particles.fields["Temperature"][:ng],
-                                         G0=self._G0(sim), x_H2=self._x_H2(sim))
-        dt = np.full(sim.particles.n, np.inf)
-        dt[:ng] = sim.units.from_cgs(f * t_cool, "time")
+        if idx is None:
+            g, rows, dt = slice(None, ng), slice(None, ng), np.full(sim.particles.n, np.inf)
+        else:
+            rows = np.flatnonzero(idx < ng)
+            g, dt = idx[rows], np.full(len(idx), np.inf)
+        n_H, _ = self._state(sim, g)
+        t_cool = self.model.cooling_time(n_H, sim.particles.fields["Temperature"][:ng][g],
+                                         G0=self._G0(sim, g), x_H2=self._x_H2(sim, g))
+        dt[rows] = sim.units.from_cgs(f * t_cool, "time")
         return dt
 
     def diagnostics(self, sim):

@@ -338,9 +338,9 @@ class Feedback(Effect):
             sim.limit_steps(g, dt)
         return g, dt
 
-    def timestep(self, sim):
+    def timestep(self, sim, idx=None):
         p = sim.particles
-        out = np.full(p.n, np.inf)
+        out = np.full(p.n, np.inf)      # the pressure particles' neighbours, young stars
         if self.params["method"] == "pp" and sim.n_gas:
             g, dt = self._limit_pp(sim)
             out[g] = dt
@@ -349,7 +349,7 @@ class Feedback(Effect):
             age = sim.t - p.fields["BirthTime"][st]
             young = st[(age >= 0) & (age < (self.dt_sn if self.dt_sn is not None else np.inf))]
             out[young] = self.params["star_dt"]
-        return out
+        return out if idx is None else out[idx]
 
     def accelerations(self, sim):
         if self.params["method"] != "pp":

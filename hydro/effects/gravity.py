@@ -96,16 +96,24 @@ class Gravity(Effect):
                                  "kind; set effects.gravity." + key)
             self._eps_kind[kind] = self.params[key]
 
-    def softening(self, sim) -> np.ndarray:
-        """(N,) softening lengths eps_i (pair support eps_i + eps_j)."""
+    def softening(self, sim, idx=None) -> np.ndarray:
+        """(N,) softening lengths eps_i (pair support eps_i + eps_j), or those of the
+        particles idx."""
         p = sim.particles
-        eps = np.empty(p.n)
         ng = sim.n_gas
         g = self.params["softening_gas"]
-        eps[:ng] = sim.dens.h if g == "h" else g
-        for kind, e in self._eps_kind.items():
+        if idx is not None:
+            kind = p.kind[idx]
+            eps = np.empty(len(idx))
+            gas = idx < ng
+            eps[gas] = sim.dens.h[idx[gas]] if g == "h" else g
+        else:
+            kind = p.kind
+            eps = np.empty(p.n)
+            eps[:ng] = sim.dens.h if g == "h" else g
+        for k, e in self._eps_kind.items():
             if e is not None:
-                eps[p.kind == kind] = e
+                eps[kind == k] = e
         return eps
 
     def accelerations(self, sim):
@@ -170,15 +178,19 @@ class Gravity(Effect):
         p = sim.particles
         return 0.5 * float((p.mass * p.fields["Potential"]).sum())
 
-    def timestep(self, sim):
+    def timestep(self, sim, idx=None):
         p = sim.particles
-        dt = np.full(p.n, np.inf)
         ng = sim.n_gas
-        if ng < p.n:
-            eps = self.softening(sim)[ng:]
-            a = np.sqrt((sim.acc[ng:] ** 2).sum(axis=1))
+        if idx is None:
+            dt, rows, c = np.full(p.n, np.inf), slice(ng, None), np.arange(ng, p.n)
+        else:
+            rows = np.flatnonzero(idx >= ng)
+            dt, c = np.full(len(idx), np.inf), idx[rows]
+        if c.size:
+            eps = self.softening(sim, c)
+            a = np.sqrt((sim.acc[c] ** 2).sum(axis=1))
             with np.errstate(divide="ignore"):
-                dt[ng:] = self.params["eta"] * np.sqrt(eps / a)
+                dt[rows] = self.params["eta"] * np.sqrt(eps / a)
         return dt
 
 
@@ -271,12 +283,14 @@ class Halo(Effect):
         _, r = self._r(sim)
         return float((sim.particles.mass * self.potential.potential(r)).sum())
 
-    def timestep(self, sim):
+    def timestep(self, sim, idx=None):
         last = getattr(self, "_last", None)
+        sel = slice(None) if idx is None else idx
         if last is not None and last[0] == sim.t and last[1] is sim.particles:
-            r, a = last[2], last[3]
+            r, a = last[2][sel], last[3][sel]
         else:                     # e.g. right after a restart: no accelerations yet
             d, r = self._r(sim)
+            d, r = d[sel], r[sel]
             a = np.sqrt((self.potential.acceleration(d) ** 2).sum(axis=1))
         with np.errstate(divide="ignore", invalid="ignore"):
             dt = self.params["timestep_fraction"] * 2 * np.pi * np.sqrt(r / a)
