@@ -159,7 +159,7 @@ def test_gravity_effect_refreshes_the_tree_on_substeps():
     from hydro.effects.gravity import Gravity
     n = 2000
     x = gravity.Plummer(1.0, 1.0, G=1.0).sample(n, seed=4)
-    g = Gravity(softening_dark=0.03, rebuild_fraction=0.25)
+    g = Gravity(softening_dark=0.03, rebuild_fraction=0.25, direct_below=0)
     sim = Simulation(Particles(x, np.zeros_like(x), 1.0 / n, 0.0, DARK), "sph", box=None,
                      effects=[g], units=NONE, dt_max=1.0)
     p = sim.particles
@@ -193,11 +193,39 @@ def test_gravity_effect_refreshes_the_tree_on_substeps():
     assert (g.builds, g.refreshes) == (7, 3)
 
 
+def test_substeps_with_few_active_particles_sum_directly():
+    """At most direct_below active particles: their gravity is the direct sum over all
+    particles, bit for bit, and the tree is neither built nor refreshed; one more, and
+    the kept tree serves them (within its opening-angle error of the direct sum)."""
+    from hydro.effects.gravity import Gravity
+    n = 2000
+    x = gravity.Plummer(1.0, 1.0, G=1.0).sample(n, seed=4)
+    g = Gravity(softening_dark=0.03, direct_below=8)
+    sim = Simulation(Particles(x, np.zeros_like(x), 1.0 / n, 0.0, DARK), "sph", box=None,
+                     effects=[g], units=NONE, dt_max=1.0)
+    p = sim.particles
+    sim.compute()
+    built = (g.builds, g.refreshes)
+    for k in (1, 8, 9):
+        sim.active = np.arange(k) * 211
+        a = g.accelerations(sim)[sim.active]
+        acc, phi = gravity.direct(p.pos, p.mass, 0.03, G=1.0, targets=sim.active)
+        if k <= 8:
+            assert np.array_equal(a, acc) and (g.builds, g.refreshes) == built
+            assert np.array_equal(p.fields["Potential"][sim.active], phi)
+        else:
+            assert g.builds + g.refreshes == sum(built) + 1 and not np.array_equal(a, acc)
+            err = np.linalg.norm(a - acc, axis=1) / np.linalg.norm(acc, axis=1)
+            assert err.max() < 1e-2                   # theta 0.5 with quadrupoles
+    assert g.direct_calls == 2
+
+
 def test_evrard_collapse_with_block_steps_and_refreshed_trees():
     """N = 1000 to t = 1.25 (dt_max 0.25) with block steps: the tree is refreshed on about
-    half of the 528 substeps (280 builds, 249 refreshes at rebuild_fraction 0.5), and the
-    largest |dE/E| at the synchronisation points is what it was with a new tree at every
-    substep: measured 1.9179e-3 against 1.9174e-3 (bound 2.5e-3)."""
+    half of the 528 substeps (280 builds, 249 refreshes at rebuild_fraction 0.5; with the
+    direct sums of direct_below 8: 278 builds, 218 refreshes, 33 direct), and the largest
+    |dE/E| at the synchronisation points is what it was with a new tree at every substep:
+    measured 1.9179e-3 (1.9178e-3 with the direct sums) against 1.9174e-3 (bound 2.5e-3)."""
     r = S.load("evrard", ["ic.n=1000", "run.t_end=1.25", "run.timestepping='block'"])
     sim, _ = S.build(r)
     g = [e for e in sim.effects if e.name == "gravity"][0]

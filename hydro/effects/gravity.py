@@ -16,7 +16,11 @@ run does too and the resumed one continues bit for bit), where the particles cha
 (count, kinds, masses, order) and once the substeps since the build have made more than
 f N particles active (f = ``rebuild_fraction``); on the other substeps it is refreshed
 (hydro.gravity.Tree.refresh: same topology, moments and bounding cells at the drifted
-positions and current softenings, about 1/6 of a build's 0.035 s per 1e5 particles). So
+positions and current softenings, about 1/6 of a build's 0.035 s per 1e5 particles).
+A substep with at most ``direct_below`` (8) active particles skips the tree and sums
+directly over all particles: for 1 active particle among 4.3e4 that took 0.4 ms against
+2.7 ms for the refresh and 0.3 ms for the walk (the disk's deepest levels, where most
+substeps hold one or two particles; 16 active: 2.2 ms). So
 there are at most 1/f builds per N particle updates besides the two per synchronisation
 point, however small the active sets. The gravity of a substep with 1 % of 1e5 particles
 active is 2.5x faster (a ball; 1.5x scattered, 1.1-1.2x at 10 %;
@@ -66,6 +70,10 @@ class Gravity(Effect):
                                 "of the particles active (counted with repeats); on the other "
                                 "substeps it is refreshed at the drifted positions",
                                 lo=0.0, lo_open=True, hi=1.0),
+        "direct_below": Key("int", 8, "block substeps with at most this many active "
+                            "particles sum their gravity directly over all particles (exact "
+                            "softened forces, and cheaper there than refreshing the tree); 0: "
+                            "never", lo=0),
     }
 
     @classmethod
@@ -88,6 +96,7 @@ class Gravity(Effect):
         self._active_since_build = 0
         self.builds = 0
         self.refreshes = 0
+        self.direct_calls = 0      # substeps with at most direct_below active particles
         self._eps_kind = {}
         for kind, key in ((STAR, "softening_star"), (DARK, "softening_dark")):
             if (sim.particles.kind == kind).any() and self.params[key] is None:
@@ -122,8 +131,10 @@ class Gravity(Effect):
         eps = self.softening(sim)
         active = sim.active
         targets = None if isinstance(active, slice) else active
-        if self.params["method"] == "direct":
+        few = targets is not None and targets.size <= self.params["direct_below"]
+        if self.params["method"] == "direct" or few:
             acc, phi = gravity.direct(p.pos, p.mass, eps, G=self.G, targets=targets)
+            self.direct_calls += few
         else:
             alpha = self.params["alpha"]
             acc, phi = self._current_tree(sim, eps, targets).accelerations(
