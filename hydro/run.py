@@ -90,7 +90,8 @@ def _fmt_duration(s):
     return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
 
 
-#: the per-particle datasets a snapshot holds besides the particles' registered fields
+#: the per-particle datasets a snapshot holds besides the particles' registered fields (the
+#: last two with block steps only)
 PER_PARTICLE_OUTPUTS = ("Acceleration", "TimestepCap", "TimeBin", "TimeBinEnd")
 
 #: keys that may differ between a run and its --resume (everything else must match)
@@ -358,8 +359,7 @@ class Runner:
     def _resume(self, snap: Snapshot):
         path = snap.path
         sim = self.sim
-        extra = ["Acceleration", "TimestepCap"] + (["TimeBin", "TimeBinEnd"]
-                                                   if sim.blocks is not None else [])
+        extra = list(PER_PARTICLE_OUTPUTS[:2] if sim.blocks is None else PER_PARTICLE_OUTPUTS)
         p = snap.particles(field_names=list(sim.particles.fields) + extra)
         acc = p.fields.pop("Acceleration")
         # older snapshots have no caps (none were pending then)
