@@ -197,3 +197,33 @@ class BlockTimeline:
         self.ti_end = np.asarray(ti_end, dtype=np.int64).copy()
         self.ti_begin = np.full(self.level.size, self.ti, dtype=np.int64)
         self.dt_open = np.zeros(self.level.size)
+
+
+class TreeSchedule:
+    """When a tree kept between block substeps (gravity's, the FUV field's star tree, the SPH
+    density's) is built anew rather than refreshed at the drifted positions: where every
+    target is active (each global step and synchronisation point), on the call after that (a
+    run resumed at a synchronisation point has no tree, so the straight run builds there too
+    and the two stay identical bit for bit), where the caller's particles changed
+    (``same`` False), and once the calls since the build have served more than
+    ``fraction`` N targets (counted with repeats). So there are at most 1/fraction builds per
+    N updates besides the two per synchronisation point, however small the active sets."""
+
+    def __init__(self, fraction: float):
+        self.fraction = float(fraction)
+        self.since = 0.0           # targets served since the last build
+        self.builds = 0
+        self.refreshes = 0
+
+    def build(self, n_targets: int, n: int, same: bool = True) -> bool:
+        """True to build the tree for this call of n_targets of n, False to refresh it;
+        counts the call."""
+        new = not same or n_targets >= n or self.since + n_targets > self.fraction * n
+        if new:
+            self.builds += 1
+            self.since = np.inf if n_targets >= n else 0.0
+        else:
+            self.refreshes += 1
+            self.since += n_targets
+        return new
+

@@ -43,6 +43,7 @@ import numpy as np
 
 from ..particles import DARK, STAR
 from ..schema import InputError, Key, choice, positive, show
+from ..blocks import TreeSchedule
 from .base import Effect
 
 
@@ -93,9 +94,7 @@ class Gravity(Effect):
             sim.particles.add_field("GravityAccelerationOld", 0.0, shape=(3,))
         self._tree = None          # kept between calls: refreshed on substeps
         self._tree_of = None       # (particles, n, kinds, masses, ids) it was built for
-        self._active_since_build = 0
-        self.builds = 0
-        self.refreshes = 0
+        self._schedule = TreeSchedule(self.params["rebuild_fraction"])
         self.direct_calls = 0      # substeps with at most direct_below active particles
         self._eps_kind = {}
         for kind, key in ((STAR, "softening_star"), (DARK, "softening_dark")):
@@ -172,18 +171,20 @@ class Gravity(Effect):
                 and np.array_equal(self._tree_of[2], p.kind)
                 and np.array_equal(self._tree_of[3], p.mass)
                 and np.array_equal(self._tree_of[4], p.ids))
-        if (not same or n_active >= p.n or self._active_since_build + n_active
-                > self.params["rebuild_fraction"] * p.n):
+        if self._schedule.build(n_active, p.n, same):
             self._tree = gravity.Tree(p.pos, p.mass, eps)
             self._tree_of = (p, p.n, p.kind.copy(), p.mass.copy(), p.ids.copy())
-            # after an all-active call the next substep builds anew (see above)
-            self._active_since_build = np.inf if n_active >= p.n else 0
-            self.builds += 1
         else:
             t.refresh(p.pos, eps)
-            self._active_since_build += n_active
-            self.refreshes += 1
         return self._tree
+
+    @property
+    def builds(self):
+        return self._schedule.builds
+
+    @property
+    def refreshes(self):
+        return self._schedule.refreshes
 
     def energy(self, sim):
         p = sim.particles

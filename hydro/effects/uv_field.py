@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..blocks import TreeSchedule
 from ..particles import STAR
 from ..schema import InputError, Key, choice, non_negative, positive, show
 from ..units import KPC, MSUN, MYR
@@ -73,9 +74,7 @@ class UVField(Effect):
         sim.particles.add_field("G0", self.params["G0_background"])
         self._tree = None              # hydro.stars.StarTree, kept between calls
         self._tree_ids = None          # the ids of the stars it holds
-        self._since_build = 0
-        self.builds = 0
-        self.refreshes = 0
+        self._schedule = TreeSchedule(self.params["rebuild_fraction"])
         self._compute(sim, np.arange(sim.n_gas))
 
     def reindex(self, sim, src):
@@ -128,18 +127,20 @@ class UVField(Effect):
         ids = p.ids[s]
         same = (self._tree is not None and self._tree_ids.size == ids.size
                 and np.array_equal(self._tree_ids, ids))
-        if (not same or n_targets >= sim.n_gas
-                or self._since_build + n_targets > self.params["rebuild_fraction"] * sim.n_gas):
+        if self._schedule.build(n_targets, sim.n_gas, same):
             self._tree = stars.StarTree(p.pos[s] * to_kpc, L, eps)
             self._tree_ids = ids.copy()
-            # after an all-gas call the next one builds anew (a resumed run does)
-            self._since_build = np.inf if n_targets >= sim.n_gas else 0
-            self.builds += 1
         else:
             self._tree.refresh(p.pos[s] * to_kpc, L)
-            self._since_build += n_targets
-            self.refreshes += 1
         return self._tree
+
+    @property
+    def builds(self):
+        return self._schedule.builds
+
+    @property
+    def refreshes(self):
+        return self._schedule.refreshes
 
     def events(self, sim):
         g = sim.active_gas

@@ -26,6 +26,7 @@ from sph import parallel
 from sph.density import check_mass_form
 from sph.kernel import kernel_dr
 
+from ..blocks import TreeSchedule
 from ..jacobian import Jacobian, JacobianEntries, JacobianSum
 from .base import DensityResult, Estimator, PairSet
 
@@ -129,14 +130,10 @@ class SPHEstimator(Estimator):
     the measured trade-off: "own" is right where masses differ region by region, "mean"
     settles better in a fine mixture).
 
-    Block time steps keep the tree between substeps (rebuild_fraction f, as the gravity
-    tree's): it is built anew where every particle is active (each global step and each
-    synchronisation point) and on the substep after that (a run resumed at a
-    synchronisation point has no tree, so the straight run builds there too and the two
-    stay identical bit for bit), where the particle count changed or the order did
-    (reindex), and once the substeps since the build have made more than f N particle
-    updates; on the other substeps its node boxes are refit at the drifted positions
-    (sph.tree.refit). A substep with one active particle among 4e4 otherwise spent most
+    Block time steps keep the tree between substeps: it is built anew by the rule of
+    hydro.blocks.TreeSchedule (rebuild_fraction f, as the gravity tree's), also where the
+    particle count changed or the order did (reindex); on the other substeps its node
+    boxes are refit at the drifted positions (sph.tree.refit). A substep with one active particle among 4e4 otherwise spent most
     of its density time sorting all of them (README, "Galaxy runs").
     """
 
@@ -153,13 +150,11 @@ class SPHEstimator(Estimator):
         self.mass_form = check_mass_form(mass_form)
         if not rebuild_fraction >= 0:
             raise ValueError(f"rebuild_fraction must be >= 0; got {rebuild_fraction}")
-        self.rebuild_fraction = float(rebuild_fraction)
+        self._schedule = TreeSchedule(rebuild_fraction)
         self._h_prev = None
         self._rho = None
         self._f = None
         self._tree = None               # kept between substeps (see the class docstring)
-        self._since_build = np.inf      # active updates since the kept tree's build
-        self.builds = self.refits = 0
 
     #: compute(..., active=A) solves only the particles A (block time steps)
     supports_active = True
@@ -175,21 +170,14 @@ class SPHEstimator(Estimator):
             active = None                     # nothing to keep yet: a full computation
         n_active = n if active is None else len(active)
         t = self._tree
-        reuse = (t if t is not None and n_active < n and t.pos.shape[0] == n
-                 and self._since_build + n_active <= self.rebuild_fraction * n else None)
+        same = t is not None and t.pos.shape[0] == n
+        reuse = None if self._schedule.build(n_active, n, same) else t
         t0 = time.perf_counter()
         est = sph.estimate(pos, mass, n_neighbours=self.n_neighbours, box=box,
                            rho_floor=self.rho_floor, h_guess=guess, neighbours=True, pairs=True,
                            active=active, mass_form=self.mass_form, reuse=reuse)
         t1 = time.perf_counter()
         self._tree = est.tree
-        if reuse is None:
-            self.builds += 1
-            # after an all-active call the next substep builds anew (class docstring)
-            self._since_build = np.inf if n_active >= n else 0
-        else:
-            self.refits += 1
-            self._since_build += n_active
         ndim = pos.shape[1]
         nb = est.neighbours
         pr = est.pairs
@@ -228,6 +216,22 @@ class SPHEstimator(Estimator):
         self._rho[idx], self._f[idx] = est.rho[idx], est.f[idx]
         self.last_tree = est.tree
         return est.rho[idx], est.h[idx], est.f[idx]
+
+    @property
+    def rebuild_fraction(self) -> float:
+        return self._schedule.fraction
+
+    @rebuild_fraction.setter
+    def rebuild_fraction(self, f):
+        self._schedule.fraction = float(f)
+
+    @property
+    def builds(self):
+        return self._schedule.builds
+
+    @property
+    def refits(self):
+        return self._schedule.refreshes
 
     def reindex(self, src):
         self._tree = None                 # the particles changed: the next call builds
