@@ -294,6 +294,35 @@ def test_pp_momentum_correction_conserves_momentum(mode):
     assert worst < 1e-2
 
 
+# A star moving through the glass at 5 box lengths per time unit (0.2 of the box by t = 0.04):
+# the gas gains momentum asymmetrically and the antipodal correction gives it back to one
+# particle at a time. Its work counted at the force evaluation's predicted velocity missed
+# (m a dt)^2 / 2m per kick: |E - E_injected - E_0| reached +3.4e-2 (global) and +7.7e-2
+# (block) of ~1.7 injected. Counted over the two half kicks (hydro.effects.feedback):
+# largest 5.1e-3 / 4.9e-3, at the end -1.6e-3 / -4.1e-3 (without correction: 5.5e-3 / 6.3e-3).
+@pytest.mark.parametrize("timestepping", ["global", "block"])
+def test_antipodal_correction_work_is_in_the_budget(timestepping):
+    r = S.load("sedov-feedback", ["ic.n=4096", f"run.timestepping={timestepping}",
+                                  "effects.feedback.momentum_correction=antipodal"])
+    sim, _ = S.build(r)
+    sim.particles.vel[sim.n_gas] = [5.0, 0.0, 0.0]
+    e = sim.energy()
+    c0 = e["total"] - e["injected"]
+    worst = 0.0
+    while sim.t < 0.04 * (1 - 1e-12):
+        sim.step() if sim.blocks is not None else sim.step(min(sim.timestep(), 0.04 - sim.t))
+        if sim.synchronised:
+            e = sim.energy()
+            worst = max(worst, abs(e["total"] - e["injected"] - c0))
+    assert 1.55 < e["injected"] < 1.8        # the moving star's PP does work on the gas
+    assert worst < 8e-3
+    ng = sim.n_gas
+    p_gas = (sim.particles.mass[:ng, None] * sim.particles.vel[:ng]).sum(axis=0)
+    # global: round-off; block: the correction acts on the active neighbours only (measured
+    # 1.2e-2; without it 6.4e-2)
+    assert np.abs(p_gas).max() < (1e-12 if timestepping == "global" else 2e-2)
+
+
 def test_pp_without_correction_gives_the_gas_momentum():
     r = S.load("sedov-feedback", ["ic.n=4096", "run.timestepping=global", "run.t_end=0.01"])
     sim, _ = S.build(r)

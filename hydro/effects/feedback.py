@@ -40,8 +40,17 @@ Energy monitor. ``energy_change`` counts what the feedback gave: SP and KF exact
 energies, PP each raise of E_PP, minus E_PP at a pressure particle's end, plus the work of
 the forces that are not from the Lagrangian: a PP that moves with its star,
 sum_i m_i a_PP,i . v_* dt_i, and the correction, sum_i m_i a_corr,i . v_i dt_i (zero for a star
-at rest without correction, as in the Sedov test). ``energy`` is the E_PP the live pressure
-particles hold. So total - injected is conserved in a run without cooling.
+at rest without correction, as in the Sedov test). The correction's work is counted over the
+two half kicks its force gives, at their mean velocities, which is the kinetic energy they
+change exactly: in the closing kick (step dt) m a_c . (v_c - a dt / 4) dt / 2, with v_c the
+velocity after it and a the particle's whole acceleration; in the opening kick of the step
+dt' it takes next m a_c . (v_c + a dt' / 4) dt' / 2 = alpha dt' + beta dt'^2, kept per particle
+(field PPCorrectionWork) and counted when that step ends. At the force evaluation's predicted
+velocity instead, the count missed up to (m a_c dt)^2 / (2 m) per kick, always positive; the
+antipodal correction, which gives a star's whole momentum to one particle, made that large
+(+2 % of the injected energy in BCD A1, +5 % for a PP moving through a glass).
+``energy`` is the E_PP the live pressure particles hold. So total - injected is conserved in a
+run without cooling.
 
 Units: the simulation's; the budget is converted from erg, Msun and Myr.
 """
@@ -132,8 +141,11 @@ class Feedback(Effect):
         p.add_field("FeedbackEnergy", 0.0)
         if self.params["method"] == "pp":
             p.add_field("PPEntropy", 0.0)
+            if self.params["momentum_correction"] != "none":
+                p.add_field("PPCorrectionWork", 0.0, shape=(2,))
         self.injected = getattr(self, "injected", 0.0)
         self._cache = None
+        self._work = None               # the momentum correction's work, due after the kick
         self._reach_ids, self._reach = np.zeros(0, np.int64), np.zeros(0)
         self._level = np.zeros(0, np.int64)
         stars = np.flatnonzero(p.kind == STAR)
@@ -156,6 +168,13 @@ class Feedback(Effect):
 
     def reindex(self, sim, src):
         self._cache = None
+        if self._work is not None:
+            # gas particle k is the former src[k]; a parent turned wholly into a star drops out
+            g, a, dt = self._work
+            inv = np.full(int(src.max()) + 1, -1, dtype=np.int64)
+            inv[src[:sim.n_gas]] = np.arange(sim.n_gas)
+            k = inv[g]
+            self._work = (k[k >= 0], a[k >= 0], dt[k >= 0])
 
     # ------------------------------------------------------------------ the budget
     def due(self, sim, s) -> np.ndarray:
@@ -234,6 +253,7 @@ class Feedback(Effect):
 
     # ------------------------------------------------------------------ hooks
     def events(self, sim):
+        self._correction_work(sim)
         p = sim.particles
         act = sim.active
         stars = (np.flatnonzero(p.kind == STAR) if isinstance(act, slice) else
@@ -356,6 +376,10 @@ class Feedback(Effect):
             return None
         p = sim.particles
         ng = sim.n_gas
+        if self.params["momentum_correction"] != "none" and ng:
+            g, adt = sim.active_gas, sim.active_dt
+            dt = adt if np.isscalar(adt) else adt[:g.size]      # gas first
+            self._opening_work(sim, g, dt)
         s = self._live(sim)
         if s.size == 0 or ng == 0:
             return None
@@ -376,13 +400,42 @@ class Feedback(Effect):
             corr = FB.correction_accelerations(est, -gained, p.mass[:ng],
                                                np.where(ok, w_e, 1.0), mode, ok)
             a = a + corr
-            power += (m * (corr * v[est.index]).sum(axis=1) * dt_e).sum()
         self.injected += float(power)
         g, inv = est.neighbour_set()
         out = np.zeros_like(p.pos)
         for c in range(p.ndim):
             out[g, c] = np.bincount(inv, weights=a[:, c], minlength=g.size)
+        if mode != "none":
+            # the correction's work is taken at the velocities after the closing kick
+            # (``events``): module docstring
+            dt_g = np.zeros(g.size)
+            dt_g[inv] = dt_e
+            a_g = np.stack([np.bincount(inv, weights=corr[:, c], minlength=g.size)
+                            for c in range(p.ndim)], axis=1)
+            keep = dt_g > 0
+            self._work = (g[keep], a_g[keep], dt_g[keep])
         return out
+
+    def _correction_work(self, sim):
+        """The work of the last forces' momentum correction a_c in the closing kick, and
+        what the opening kick will add (module docstring), after the closing kick."""
+        if self._work is None:
+            return
+        g, a_c, dt = self._work
+        self._work = None
+        p = sim.particles
+        m, v, a = p.mass[g], p.vel[g], sim.acc[g]
+        self.injected += float((0.5 * m * dt * (a_c * (v - 0.25 * dt[:, None] * a)).sum(axis=1)).sum())
+        w = p.add_field("PPCorrectionWork", 0.0, shape=(2,))
+        w[g, 0] = 0.5 * m * (a_c * v).sum(axis=1)
+        w[g, 1] = 0.125 * m * (a_c * a).sum(axis=1)
+
+    def _opening_work(self, sim, g, dt):
+        """The work of the previous correction in the opening kick of the steps ``dt`` that
+        the gas ``g`` ends now: alpha dt + beta dt^2 (module docstring)."""
+        w = sim.particles.add_field("PPCorrectionWork", 0.0, shape=(2,))  # (older snapshots)
+        self.injected += float((w[g, 0] * dt + w[g, 1] * dt * dt).sum())
+        w[g] = 0.0
 
     @staticmethod
     def _active_neighbours(sim, nb):
