@@ -295,15 +295,19 @@ def test_pp_momentum_correction_conserves_momentum(mode):
 
 
 # A star moving through the glass at 5 box lengths per time unit (0.2 of the box by t = 0.04):
-# the gas gains momentum asymmetrically and the antipodal correction gives it back to one
-# particle at a time. Its work counted at the force evaluation's predicted velocity missed
-# (m a dt)^2 / 2m per kick: |E - E_injected - E_0| reached +3.4e-2 (global) and +7.7e-2
-# (block) of ~1.7 injected. Counted over the two half kicks (hydro.effects.feedback):
-# largest 5.1e-3 / 4.9e-3, at the end -1.6e-3 / -4.1e-3 (without correction: 5.5e-3 / 6.3e-3).
-@pytest.mark.parametrize("timestepping", ["global", "block"])
-def test_antipodal_correction_work_is_in_the_budget(timestepping):
+# the gas gains momentum asymmetrically, the antipodal correction gives it back to one
+# particle at a time, and the moving PP does work. Largest |E - E_injected - E_0| of ~1.3-1.7
+# injected, measured: the bookkeeping of hydro.effects.feedback (work over the two half
+# kicks) global / block antipodal 4.4e-3 / 1.25e-3 (the global one is the PP's stiff start:
+# 4.1e-3 for a star at rest), no correction (block) 1.26e-3. With the correction's work at
+# the predicted velocity: 3.4e-2 / 7.7e-2; with the moving PP's work over the ending step
+# (right endpoint): no correction (block) 6.3e-3, antipodal (block) 4.9e-3.
+@pytest.mark.parametrize("mode,timestepping,bound", [("antipodal", "global", 6e-3),
+                                                     ("antipodal", "block", 2.5e-3),
+                                                     ("none", "block", 2.5e-3)])
+def test_moving_pp_and_its_correction_are_in_the_budget(mode, timestepping, bound):
     r = S.load("sedov-feedback", ["ic.n=4096", f"run.timestepping={timestepping}",
-                                  "effects.feedback.momentum_correction=antipodal"])
+                                  f"effects.feedback.momentum_correction={mode}"])
     sim, _ = S.build(r)
     sim.particles.vel[sim.n_gas] = [5.0, 0.0, 0.0]
     e = sim.energy()
@@ -314,13 +318,16 @@ def test_antipodal_correction_work_is_in_the_budget(timestepping):
         if sim.synchronised:
             e = sim.energy()
             worst = max(worst, abs(e["total"] - e["injected"] - c0))
-    assert 1.55 < e["injected"] < 1.8        # the moving star's PP does work on the gas
-    assert worst < 8e-3
+    assert 1.25 < e["injected"] < 1.8        # the moving star's PP does work on the gas
+    assert worst < bound
     ng = sim.n_gas
     p_gas = (sim.particles.mass[:ng, None] * sim.particles.vel[:ng]).sum(axis=0)
     # global: round-off; block: the correction acts on the active neighbours only (measured
-    # 1.2e-2; without it 6.4e-2)
-    assert np.abs(p_gas).max() < (1e-12 if timestepping == "global" else 2e-2)
+    # 1.2e-2); without it 6.4e-2
+    expect = {"global": 1e-12, "block": 2e-2} if mode != "none" else {"block": 0.1}
+    assert np.abs(p_gas).max() < expect[timestepping]
+    if mode == "none":
+        assert np.abs(p_gas).max() > 0.05
 
 
 def test_pp_without_correction_gives_the_gas_momentum():

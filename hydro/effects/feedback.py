@@ -40,15 +40,20 @@ Energy monitor. ``energy_change`` counts what the feedback gave: SP and KF exact
 energies, PP each raise of E_PP, minus E_PP at a pressure particle's end, plus the work of
 the forces that are not from the Lagrangian: a PP that moves with its star,
 sum_i m_i a_PP,i . v_* dt_i, and the correction, sum_i m_i a_corr,i . v_i dt_i (zero for a star
-at rest without correction, as in the Sedov test). The correction's work is counted over the
-two half kicks its force gives, at their mean velocities, which is the kinetic energy they
-change exactly: in the closing kick (step dt) m a_c . (v_c - a dt / 4) dt / 2, with v_c the
-velocity after it and a the particle's whole acceleration; in the opening kick of the step
-dt' it takes next m a_c . (v_c + a dt' / 4) dt' / 2 = alpha dt' + beta dt'^2, kept per particle
-(field PPCorrectionWork) and counted when that step ends. At the force evaluation's predicted
-velocity instead, the count missed up to (m a_c dt)^2 / (2 m) per kick, always positive; the
-antipodal correction, which gives a star's whole momentum to one particle, made that large
-(+2 % of the injected energy in BCD A1, +5 % for a PP moving through a glass).
+at rest without correction, as in the Sedov test). Both are counted over the interval the
+force acts on, the two half kicks it gives (the closing one of the step dt that ends now and
+the opening one of the step dt' the particle takes next): the moving PP's as
+m a_PP . v_* (dt + dt') / 2 (the midpoint rule: with the whole of dt at the step's end, the
+right-endpoint rule, the count erred at first order, -0.4 % of the energy for a PP moving
+through a glass at C_cfl = 0.3); the correction's at the mean velocities of the two kicks,
+which is the kinetic energy they change exactly: m a_c . (v_c - a dt / 4) dt / 2 in the
+closing kick, with v_c the velocity after it and a the particle's whole acceleration, and
+m a_c . (v_c + a dt' / 4) dt' / 2 in the opening one. What the opening kicks add,
+alpha dt' + beta dt'^2, is kept per particle (field PPOpeningWork) and counted when the step
+dt' ends. At the force evaluation's predicted velocity the correction's count missed up to
+(m a_c dt)^2 / (2 m) per kick, always positive; the antipodal correction, which gives a star's
+whole momentum to one particle, made that large (+2.6 % of the injected energy in BCD A1
+over 20-30 Myr, +5 % for the moving PP).
 ``energy`` is the E_PP the live pressure particles hold. So total - injected is conserved in a
 run without cooling.
 
@@ -141,8 +146,7 @@ class Feedback(Effect):
         p.add_field("FeedbackEnergy", 0.0)
         if self.params["method"] == "pp":
             p.add_field("PPEntropy", 0.0)
-            if self.params["momentum_correction"] != "none":
-                p.add_field("PPCorrectionWork", 0.0, shape=(2,))
+            p.add_field("PPOpeningWork", 0.0, shape=(2,))
         self.injected = getattr(self, "injected", 0.0)
         self._cache = None
         self._work = None               # the momentum correction's work, due after the kick
@@ -376,7 +380,7 @@ class Feedback(Effect):
             return None
         p = sim.particles
         ng = sim.n_gas
-        if self.params["momentum_correction"] != "none" and ng:
+        if ng:
             g, adt = sim.active_gas, sim.active_dt
             dt = adt if np.isscalar(adt) else adt[:g.size]      # gas first
             self._opening_work(sim, g, dt)
@@ -391,7 +395,10 @@ class Feedback(Effect):
         own = est.owners()
         v = sim.vel_forces                  # the velocities at this time
         v_star = v[s]
-        power = (m * (a * v_star[own]).sum(axis=1) * dt_e).sum()
+        # the moving PP's work, at this force over the closing half kick now and over the
+        # opening one when it ends (module docstring)
+        rate = m * (a * v_star[own]).sum(axis=1)
+        power = 0.5 * (rate * dt_e).sum()
         mode = self.params["momentum_correction"]
         if mode != "none":
             gained = np.zeros((s.size, p.ndim))
@@ -402,6 +409,8 @@ class Feedback(Effect):
             a = a + corr
         self.injected += float(power)
         g, inv = est.neighbour_set()
+        p.add_field("PPOpeningWork", 0.0, shape=(2,))[g, 0] += 0.5 * np.bincount(
+            inv, weights=rate, minlength=g.size)
         out = np.zeros_like(p.pos)
         for c in range(p.ndim):
             out[g, c] = np.bincount(inv, weights=a[:, c], minlength=g.size)
@@ -426,14 +435,14 @@ class Feedback(Effect):
         p = sim.particles
         m, v, a = p.mass[g], p.vel[g], sim.acc[g]
         self.injected += float((0.5 * m * dt * (a_c * (v - 0.25 * dt[:, None] * a)).sum(axis=1)).sum())
-        w = p.add_field("PPCorrectionWork", 0.0, shape=(2,))
-        w[g, 0] = 0.5 * m * (a_c * v).sum(axis=1)
-        w[g, 1] = 0.125 * m * (a_c * a).sum(axis=1)
+        w = p.add_field("PPOpeningWork", 0.0, shape=(2,))
+        w[g, 0] += 0.5 * m * (a_c * v).sum(axis=1)
+        w[g, 1] += 0.125 * m * (a_c * a).sum(axis=1)
 
     def _opening_work(self, sim, g, dt):
         """The work of the previous correction in the opening kick of the steps ``dt`` that
         the gas ``g`` ends now: alpha dt + beta dt^2 (module docstring)."""
-        w = sim.particles.add_field("PPCorrectionWork", 0.0, shape=(2,))  # (older snapshots)
+        w = sim.particles.add_field("PPOpeningWork", 0.0, shape=(2,))  # (older snapshots)
         self.injected += float((w[g, 0] * dt + w[g, 1] * dt * dt).sum())
         w[g] = 0.0
 
