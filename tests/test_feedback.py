@@ -401,6 +401,30 @@ def test_feedback_in_cold_dense_gas_is_stable(method):
     assert abs(e["total"] - e["injected"] - c0) < 0.015 * fb.injected
 
 
+def test_pp_raise_acts_on_the_opening_kick():
+    """A raise of A_PP comes after the forces (events). The gas whose step has just ended must
+    take its opening kick with the raised force, or E_PP (booked at the raise) runs ahead of
+    the work the gas receives: a first-order loss. feedback-cold-cloud, N = 2000, global
+    steps, 6 Myr (60 steps, 9e49 erg): |E - E_inj - E_0| / E_inj measured 5.7e-5, and 4.8e-3
+    with the opening kick at the old force (the 15 Myr run: 2.9e-4 against 4.0e-3; in BCD A1
+    over 20-30 Myr the drift fell from -3.3 % to -0.3 % of the injected energy)."""
+    from hydro.units import MYR
+    r = S.load("feedback-cold-cloud", ["ic.n=2000", "effects.feedback.method=pp",
+                                       "run.timestepping=global"])
+    sim, _ = S.build(r)
+    e = sim.energy()
+    c0 = e["total"] - e["injected"]
+    t_end = 6.0 * MYR / sim.units.time
+    worst = 0.0
+    while sim.t < t_end * (1 - 1e-12):
+        sim.step(min(sim.timestep(), t_end - sim.t))
+        e = sim.energy()
+        worst = max(worst, abs(e["total"] - e["injected"] - c0))
+    fb = next(x for x in sim.effects if x.name == "feedback")
+    assert abs(fb.injected * sim.units.energy / 9e49 - 1) < 1e-12
+    assert worst < 3e-4 * fb.injected
+
+
 def test_summary_of_a_feedback_blast(tmp_path):
     """hydro sweep's headline numbers for sedov-feedback: R_K about the star, against the
     shock radius of the feedback's energy."""

@@ -54,6 +54,12 @@ dt' ends. At the force evaluation's predicted velocity the correction's count mi
 (m a_c dt)^2 / (2 m) per kick, always positive; the antipodal correction, which gives a star's
 whole momentum to one particle, made that large (+2.6 % of the injected energy in BCD A1
 over 20-30 Myr, +5 % for the moving PP).
+Raises and ends of A_PP come after the forces (``events``), so the gas whose step has just
+ended gets the change of its PP force (and of its correction) added to the acceleration of
+its opening kick (``_retune``), as if the change had come before the forces. Without that
+the opening kick after each raise pushed with the old A_PP while E_PP was booked at the new
+one, a first-order loss: -0.4 % of the energy in the cold cloud (global steps, 15 Myr),
+-3 % of the injected energy in BCD A1's first burst (with it: +0.03 % and -0.3 %).
 ``energy`` is the E_PP the live pressure particles hold. So total - injected is conserved in a
 run without cooling.
 
@@ -275,9 +281,10 @@ class Feedback(Effect):
             old = s[(age >= self.lifetime) & (p.fields["PPEntropy"][s] > 0.0)]
             if old.size:
                 est = self._estimate(sim, old)
-                self.injected -= float(FB.pp_energy(p.fields["PPEntropy"][old], est.rho,
-                                                    self.gamma).sum())
+                A = p.fields["PPEntropy"][old]
+                self.injected -= float(FB.pp_energy(A, est.rho, self.gamma).sum())
                 p.fields["PPEntropy"][old] = 0.0
+                self._retune(sim, old, est, -A)
         dE = self.due(sim, s) - p.fields["FeedbackEnergy"][s]
         give = dE > 0.0
         if pp:
@@ -333,8 +340,46 @@ class Feedback(Effect):
     def _pp(self, sim, s, dE):
         p = sim.particles
         est = self._estimate(sim, s)
-        p.fields["PPEntropy"][s] += FB.pp_entropy(dE, est.rho, self.gamma)
+        dA = FB.pp_entropy(dE, est.rho, self.gamma)
+        p.fields["PPEntropy"][s] += dA
+        self._retune(sim, s, est, dA)
         self._limit_pp(sim, wake=True)
+
+    def _retune(self, sim, s, est, dA):
+        """The pressure particles of the stars ``s`` (estimate ``est``) changed their entropy
+        by ``dA`` after the forces: the gas whose step just ended takes its opening kick with
+        the new force, as it would have had the change come before them (module docstring).
+        The change's correction and works are booked as in ``accelerations``."""
+        if sim.forces is None:
+            return                          # before the first forces: they will see it
+        p = sim.particles
+        ok, dt_e, w_e = self._active_neighbours(sim, est.index)
+        if not ok.any():
+            return
+        da = np.where(ok[:, None], FB.pp_accelerations(est, dA, self.gamma), 0.0)
+        m = p.mass[est.index]
+        own = est.owners()
+        w = p.add_field("PPOpeningWork", 0.0, shape=(2,))
+        g, inv = est.neighbour_set()
+        # the moving PP's work over the opening kick
+        w[g, 0] += 0.5 * np.bincount(inv, weights=m * (da * p.vel[s][own]).sum(axis=1),
+                                     minlength=g.size)
+        if self.params["momentum_correction"] != "none":
+            gained = np.stack([np.bincount(own, weights=m * da[:, c] * w_e, minlength=s.size)
+                               for c in range(p.ndim)], axis=1)
+            corr = FB.correction_accelerations(est, -gained, p.mass[:sim.n_gas],
+                                               np.where(ok, w_e, 1.0),
+                                               self.params["momentum_correction"], ok)
+            da = da + corr
+            a_c = np.stack([np.bincount(inv, weights=corr[:, c], minlength=g.size)
+                            for c in range(p.ndim)], axis=1)
+        a_g = np.stack([np.bincount(inv, weights=da[:, c], minlength=g.size)
+                        for c in range(p.ndim)], axis=1)
+        sim.acc[g] += a_g
+        if self.params["momentum_correction"] != "none":
+            mg = p.mass[g]
+            w[g, 0] += 0.5 * mg * (a_c * p.vel[g]).sum(axis=1)
+            w[g, 1] += 0.125 * mg * (a_c * sim.acc[g]).sum(axis=1)
 
     def _limit_pp(self, sim, wake=False):
         """Steps of the live pressure particles' neighbours: Courant with the PP's sound
