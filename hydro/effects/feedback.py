@@ -479,14 +479,15 @@ class Feedback(Effect):
         self._work = None
         p = sim.particles
         m, v, a = p.mass[g], p.vel[g], sim.acc[g]
-        self.injected += float((0.5 * m * dt * (a_c * (v - 0.25 * dt[:, None] * a)).sum(axis=1)).sum())
+        closing = 0.5 * m * dt * (a_c * (v - 0.25 * dt[:, None] * a)).sum(axis=1)
+        self.injected += float(closing.sum())
         w = p.add_field("PPOpeningWork", 0.0, shape=(2,))
         w[g, 0] += 0.5 * m * (a_c * v).sum(axis=1)
         w[g, 1] += 0.125 * m * (a_c * a).sum(axis=1)
 
     def _opening_work(self, sim, g, dt):
-        """The work of the previous correction in the opening kick of the steps ``dt`` that
-        the gas ``g`` ends now: alpha dt + beta dt^2 (module docstring)."""
+        """The work of the moving PPs and the corrections in the opening kick of the steps
+        ``dt`` that the gas ``g`` ends now: alpha dt + beta dt^2 (module docstring)."""
         w = sim.particles.add_field("PPOpeningWork", 0.0, shape=(2,))  # (older snapshots)
         self.injected += float((w[g, 0] * dt + w[g, 1] * dt * dt).sum())
         w[g] = 0.0
