@@ -50,6 +50,11 @@ JOBS = {
     # a second realisation of dwarf-small-sigma300 (IC and run seeds 2: its own settled IC)
     "dwarf-small-sigma300-s2": ("dwarf-small", ["ic.star_mass=4.52e8 Msun", "run.seed=2",
                                                 "ic.seed=2"], "1300 Myr", 300),
+    # the seed's other scheme [L546] (which one ch. 4 used is not stated): stars form with
+    # probability 1 - exp(-dt/tau_sf) while unstable, so before the gas has collapsed further;
+    # whether that moves star formation to the seed's n = 1-10 cm^-3 [L1347] and gives bursts
+    "dwarf-small-stochastic": ("dwarf-small", ["effects.star_formation.scheme=stochastic"],
+                               "1300 Myr", 300),
     "disk-D-pp-small": ("disk", SMALL + ["effects.feedback.eps_sn=0.1"], "300 Myr", 200),
     # ch. 5: the BCD grid at 2/5 of its N, to the seed's ~1500 Myr [L1611]
     "bcd-a1-small": ("bcd-a1", SMALL, "1500 Myr", 200),
