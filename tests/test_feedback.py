@@ -241,10 +241,12 @@ def test_block_wake_cuts_running_and_new_steps():
 
 
 # ------------------------------------------------------------------ the effect
-def _sedov(method, n=4096, timestepping="block", extra=()):
+def _sedov(method, n=4096, timestepping="block", extra=(), star_velocity=None):
     r = S.load("sedov-feedback", [f"ic.n={n}", f"effects.feedback.method={method}",
                                   f"run.timestepping={timestepping}", *extra])
     sim, _ = S.build(r)
+    if star_velocity is not None:
+        sim.particles.vel[sim.n_gas] = star_velocity
     e = sim.energy()
     c0 = e["total"] - e["injected"]
     worst = 0.0
@@ -306,18 +308,9 @@ def test_pp_momentum_correction_conserves_momentum(mode):
                                                      ("antipodal", "block", 2.5e-3),
                                                      ("none", "block", 2.5e-3)])
 def test_moving_pp_and_its_correction_are_in_the_budget(mode, timestepping, bound):
-    r = S.load("sedov-feedback", ["ic.n=4096", f"run.timestepping={timestepping}",
-                                  f"effects.feedback.momentum_correction={mode}"])
-    sim, _ = S.build(r)
-    sim.particles.vel[sim.n_gas] = [5.0, 0.0, 0.0]
+    sim, worst = _sedov("pp", timestepping=timestepping, star_velocity=[5.0, 0.0, 0.0],
+                        extra=[f"effects.feedback.momentum_correction={mode}"])
     e = sim.energy()
-    c0 = e["total"] - e["injected"]
-    worst = 0.0
-    while sim.t < 0.04 * (1 - 1e-12):
-        sim.step() if sim.blocks is not None else sim.step(min(sim.timestep(), 0.04 - sim.t))
-        if sim.synchronised:
-            e = sim.energy()
-            worst = max(worst, abs(e["total"] - e["injected"] - c0))
     assert 1.25 < e["injected"] < 1.8        # the moving star's PP does work on the gas
     assert worst < bound
     ng = sim.n_gas
