@@ -55,6 +55,9 @@ JOBS = {
     # whether that moves star formation to the seed's n = 1-10 cm^-3 [L1347] and gives bursts
     "dwarf-small-stochastic": ("dwarf-small", ["effects.star_formation.scheme=stochastic"],
                                "1300 Myr", 300),
+    # ... a second realisation (run seed 2: other star-formation draws, the same settled IC)
+    "dwarf-small-stochastic-s2": ("dwarf-small", ["effects.star_formation.scheme=stochastic",
+                                                  "run.seed=2"], "1300 Myr", 300),
     "disk-D-pp-small": ("disk", SMALL + ["effects.feedback.eps_sn=0.1"], "300 Myr", 200),
     # ch. 5: the BCD grid at 2/5 of its N, to the seed's ~1500 Myr [L1611]
     "bcd-a1-small": ("bcd-a1", SMALL, "1500 Myr", 200),
