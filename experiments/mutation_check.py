@@ -293,8 +293,9 @@ MUTATIONS = [
       ("tests/test_feedback.py::test_moving_pp_and_its_correction_are_in_the_budget",),
       "the old bookkeeping"),
     M("pp-work-endpoint", "hydro/effects/feedback.py", "the moving PP's work over the ending step",
-      "        power = 0.5 * (rate * dt_e).sum()",
-      "        power = (rate * dt_e).sum()\n        rate = 0.0 * rate",
+      "        self.injected += 0.5 * float((rate_g * dt_g).sum())\n"
+      "        p.add_field(\"PPOpeningWork\", 0.0, shape=(2,))[g, 0] += 0.5 * rate_g",
+      "        self.injected += float((rate_g * dt_g).sum())",
       ("tests/test_feedback.py::test_moving_pp_and_its_correction_are_in_the_budget",),
       "right-endpoint rule"),
     M("pp-raise-late", "hydro/effects/feedback.py", "a raise of A_PP acts on the opening kick",

@@ -83,6 +83,14 @@ from ..units import MSUN, MYR
 from .base import Effect
 
 
+def _summed(inv, x, n) -> np.ndarray:
+    """Rows of x (per listed entry) summed per group inv (an index in range(n))."""
+    if x.ndim == 1:
+        return np.bincount(inv, weights=x, minlength=n)
+    return np.stack([np.bincount(inv, weights=x[:, c], minlength=n)
+                     for c in range(x.shape[1])], axis=1)
+
+
 class Feedback(Effect):
     name = "feedback"
     schema = {
@@ -353,33 +361,11 @@ class Feedback(Effect):
         if sim.forces is None:
             return                          # before the first forces: they will see it
         p = sim.particles
-        ok, dt_e, w_e = self._active_neighbours(sim, est.index)
-        if not ok.any():
-            return
-        da = np.where(ok[:, None], FB.pp_accelerations(est, dA, self.gamma), 0.0)
-        m = p.mass[est.index]
-        own = est.owners()
-        w = p.add_field("PPOpeningWork", 0.0, shape=(2,))
-        g, inv = est.neighbour_set()
-        # the moving PP's work over the opening kick
-        w[g, 0] += 0.5 * np.bincount(inv, weights=m * (da * p.vel[s][own]).sum(axis=1),
-                                     minlength=g.size)
-        if self.params["momentum_correction"] != "none":
-            gained = np.stack([np.bincount(own, weights=m * da[:, c] * w_e, minlength=s.size)
-                               for c in range(p.ndim)], axis=1)
-            corr = FB.correction_accelerations(est, -gained, p.mass[:sim.n_gas],
-                                               np.where(ok, w_e, 1.0),
-                                               self.params["momentum_correction"], ok)
-            da = da + corr
-            a_c = np.stack([np.bincount(inv, weights=corr[:, c], minlength=g.size)
-                            for c in range(p.ndim)], axis=1)
-        a_g = np.stack([np.bincount(inv, weights=da[:, c], minlength=g.size)
-                        for c in range(p.ndim)], axis=1)
+        g, a_g, corr_g, rate_g, _ = self._push(sim, s, est, dA, p.vel[s])
+        p.add_field("PPOpeningWork", 0.0, shape=(2,))[g, 0] += 0.5 * rate_g
         sim.acc[g] += a_g
-        if self.params["momentum_correction"] != "none":
-            mg = p.mass[g]
-            w[g, 0] += 0.5 * mg * (a_c * p.vel[g]).sum(axis=1)
-            w[g, 1] += 0.125 * mg * (a_c * sim.acc[g]).sum(axis=1)
+        if corr_g is not None:
+            self._book_opening(sim, g, corr_g, p.vel[g], sim.acc[g])
 
     def _limit_pp(self, sim, wake=False):
         """Steps of the live pressure particles' neighbours: Courant with the PP's sound
@@ -433,42 +419,53 @@ class Feedback(Effect):
         if s.size == 0 or ng == 0:
             return None
         est = self._estimate(sim, s)
-        a_pp = FB.pp_accelerations(est, p.fields["PPEntropy"][s], self.gamma)
-        ok, dt_e, w_e = self._active_neighbours(sim, est.index)
-        m = p.mass[est.index]
-        a = np.where(ok[:, None], a_pp, 0.0)
-        own = est.owners()
-        v = sim.vel_forces                  # the velocities at this time
-        v_star = v[s]
+        g, a_g, corr_g, rate_g, dt_g = self._push(sim, s, est, p.fields["PPEntropy"][s],
+                                                  sim.vel_forces[s])
         # the moving PP's work, at this force over the closing half kick now and over the
         # opening one when it ends (module docstring)
-        rate = m * (a * v_star[own]).sum(axis=1)
-        power = 0.5 * (rate * dt_e).sum()
-        mode = self.params["momentum_correction"]
-        if mode != "none":
-            gained = np.zeros((s.size, p.ndim))
-            for c in range(p.ndim):
-                gained[:, c] = np.bincount(own, weights=m * a[:, c] * w_e, minlength=s.size)
-            corr = FB.correction_accelerations(est, -gained, p.mass[:ng],
-                                               np.where(ok, w_e, 1.0), mode, ok)
-            a = a + corr
-        self.injected += float(power)
-        g, inv = est.neighbour_set()
-        p.add_field("PPOpeningWork", 0.0, shape=(2,))[g, 0] += 0.5 * np.bincount(
-            inv, weights=rate, minlength=g.size)
+        self.injected += 0.5 * float((rate_g * dt_g).sum())
+        p.add_field("PPOpeningWork", 0.0, shape=(2,))[g, 0] += 0.5 * rate_g
         out = np.zeros_like(p.pos)
-        for c in range(p.ndim):
-            out[g, c] = np.bincount(inv, weights=a[:, c], minlength=g.size)
-        if mode != "none":
+        out[g] = a_g
+        if corr_g is not None:
             # the correction's work is taken at the velocities after the closing kick
             # (``events``): module docstring
-            dt_g = np.zeros(g.size)
-            dt_g[inv] = dt_e
-            a_g = np.stack([np.bincount(inv, weights=corr[:, c], minlength=g.size)
-                            for c in range(p.ndim)], axis=1)
             keep = dt_g > 0
-            self._work = (g[keep], a_g[keep], dt_g[keep])
+            self._work = (g[keep], corr_g[keep], dt_g[keep])
         return out
+
+    def _push(self, sim, s, est, A, v_star):
+        """The force of pressure particles of entropies ``A`` at the stars ``s`` (moving at
+        ``v_star``) on their active neighbours, with its momentum correction. Per listed gas
+        particle g: the acceleration, the correction's part of it (None without one), the
+        rate m a_PP . v_* at which the moving PPs work on it, and its step."""
+        p = sim.particles
+        ok, dt_e, w_e = self._active_neighbours(sim, est.index)
+        a = np.where(ok[:, None], FB.pp_accelerations(est, A, self.gamma), 0.0)
+        m = p.mass[est.index]
+        own = est.owners()
+        rate = m * (a * v_star[own]).sum(axis=1)
+        g, inv = est.neighbour_set()
+        dt_g = np.zeros(g.size)
+        dt_g[inv] = dt_e
+        corr_g = None
+        mode = self.params["momentum_correction"]
+        if mode != "none":
+            gained = _summed(own, m[:, None] * a * w_e[:, None], s.size)
+            corr = FB.correction_accelerations(est, -gained, p.mass[:sim.n_gas],
+                                               np.where(ok, w_e, 1.0), mode, ok)
+            a = a + corr
+            corr_g = _summed(inv, corr, g.size)
+        return g, _summed(inv, a, g.size), corr_g, _summed(inv, rate, g.size), dt_g
+
+    def _book_opening(self, sim, g, a_c, v, a):
+        """Keep the work a correction a_c on the gas g (velocity v after the closing kick,
+        whole acceleration a) will do in its opening kick: alpha += m a_c . v / 2,
+        beta += m a_c . a / 8 (module docstring)."""
+        m = sim.particles.mass[g]
+        w = sim.particles.add_field("PPOpeningWork", 0.0, shape=(2,))
+        w[g, 0] += 0.5 * m * (a_c * v).sum(axis=1)
+        w[g, 1] += 0.125 * m * (a_c * a).sum(axis=1)
 
     def _correction_work(self, sim):
         """The work of the last forces' momentum correction a_c in the closing kick, and
@@ -481,9 +478,7 @@ class Feedback(Effect):
         m, v, a = p.mass[g], p.vel[g], sim.acc[g]
         closing = 0.5 * m * dt * (a_c * (v - 0.25 * dt[:, None] * a)).sum(axis=1)
         self.injected += float(closing.sum())
-        w = p.add_field("PPOpeningWork", 0.0, shape=(2,))
-        w[g, 0] += 0.5 * m * (a_c * v).sum(axis=1)
-        w[g, 1] += 0.125 * m * (a_c * a).sum(axis=1)
+        self._book_opening(sim, g, a_c, v, a)
 
     def _opening_work(self, sim, g, dt):
         """The work of the moving PPs and the corrections in the opening kick of the steps
