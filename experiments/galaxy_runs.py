@@ -58,6 +58,11 @@ JOBS = {
     # ... a second realisation (run seed 2: other star-formation draws, the same settled IC)
     "dwarf-small-stochastic-s2": ("dwarf-small", ["effects.star_formation.scheme=stochastic",
                                                   "run.seed=2"], "1300 Myr", 300),
+    # ch. 4: "we do not account for dust extinction of UV light" [L1266], read as no natal-cloud
+    # ramp (the full FUV from birth, not 25 % rising to 100 % at 4 Myr): more UV right after a
+    # burst, which could quench star formation galaxy-wide and synchronise the next one
+    "dwarf-small-nonatal": ("dwarf-small", ["effects.star_formation.scheme=stochastic",
+                                            "effects.uv_field.natal=false"], "1300 Myr", 300),
     "disk-D-pp-small": ("disk", SMALL + ["effects.feedback.eps_sn=0.1"], "300 Myr", 200),
     # ch. 5: the BCD grid at 2/5 of its N, to the seed's ~1500 Myr [L1611]
     "bcd-a1-small": ("bcd-a1", SMALL, "1500 Myr", 200),
