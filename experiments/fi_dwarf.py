@@ -69,6 +69,7 @@ def main(a):
     import h5py
     from amuse.community.fi.interface import Fi
     from amuse.datamodel import Particles
+    from amuse.support.exceptions import AmuseException
     from amuse.units import nbody_system, units
 
     os.makedirs(a.out, exist_ok=True)
@@ -128,7 +129,12 @@ def main(a):
         t = min(t + a.every, a.myr)
         fi.evolve_model(t | units.Myr)
         gp = fi.gas_particles
-        m_gas = gp.mass.value_in(units.MSun)
+        try:
+            m_gas = gp.mass.value_in(units.MSun)
+        except AmuseException:            # gas particles Fi turned wholly into stars
+            fi.update_particle_set()
+            gp = fi.gas_particles
+            m_gas = gp.mass.value_in(units.MSun)
         formed = float(m_gas0.sum() - m_gas.sum())
         sfr = (formed - formed_before) / (a.every * 1e6)
         formed_before = formed
@@ -137,7 +143,7 @@ def main(a):
         dense = (n_h >= 3.0) & (n_h < 12.0)
         t_dense = np.percentile(temp[dense], [10, 50, 90]) if dense.any() else [np.nan] * 3
         rows.append((t, sfr, formed, int(dense.sum()), *t_dense))
-        print(f"t={t:.0f} Myr SFR={sfr:.4f} Msun/yr formed={formed:.3e} Msun; n_H 3-12: "
+        print(f"t={t:.0f} Myr SFR={sfr:.4f} Msun/yr formed={formed:.3e} Msun; gas {len(gp)}; n_H 3-12: "
               f"{dense.sum()} particles at T {np.round(t_dense, 0)} K; "
               f"wall {time.time() - wall0:.0f} s", flush=True)
         np.savetxt(os.path.join(a.out, "sfr.csv"), np.array(rows), delimiter=",", comments="",
