@@ -9,8 +9,7 @@ import argparse
 
 import numpy as np
 
-M_H, K_B = 1.6726e-24, 1.3807e-16
-X_H, MU_NEUTRAL = 0.71, 1.24
+from fi_dwarf import M_H, X_H, hydrogen_density, new_fi, temperature
 
 
 def main(argv=None):
@@ -22,9 +21,8 @@ def main(argv=None):
     ap.add_argument("--myr", type=float, default=20.0, help="evolution time [Myr] (20)")
     a = ap.parse_args(argv)
 
-    from amuse.community.fi.interface import Fi
     from amuse.datamodel import Particles
-    from amuse.units import nbody_system, units
+    from amuse.units import units
     try:
         from hydro.ism.equilibrium import equilibrium_curve
         from hydro.ism.model import ThermalModel
@@ -33,7 +31,6 @@ def main(argv=None):
     except ImportError:                   # the AMUSE venv need not hold the project
         ours = [np.nan] * len(a.n_h)
     rng = np.random.default_rng(1)
-    conv = nbody_system.nbody_to_si(1e9 | units.MSun, 1 | units.kpc)
     for n_h, t_ours in zip(a.n_h, ours):
         rho = n_h * M_H / X_H | units.g / units.cm ** 3
         side = ((a.n * (1000 | units.MSun)) / rho) ** (1.0 / 3)
@@ -42,7 +39,7 @@ def main(argv=None):
         gas.position = (rng.random((a.n, 3)) - 0.5) * side.value_in(units.kpc) | units.kpc
         gas.velocity = np.zeros((a.n, 3)) | units.kms
         gas.u = 100 | units.kms ** 2
-        fi = Fi(conv, mode="periodic", channel_type="sockets", redirection="null")
+        fi = new_fi("periodic", redirection="null")
         p = fi.parameters
         p.periodic_box_size = side
         p.self_gravity_flag = False
@@ -51,9 +48,8 @@ def main(argv=None):
         p.timestep = 0.1 | units.Myr
         fi.gas_particles.add_particles(gas)
         fi.evolve_model(a.myr | units.Myr)
-        u = np.median(fi.gas_particles.u.value_in(units.kms ** 2))
-        n_fi = np.median(fi.gas_particles.rho.value_in(units.g / units.cm ** 3)) * X_H / M_H
-        t_fi = u * 1e10 * 2.0 / 3.0 * MU_NEUTRAL * M_H / K_B
+        t_fi = temperature(np.median(fi.gas_particles.u.value_in(units.kms ** 2)))
+        n_fi = hydrogen_density(np.median(fi.gas_particles.rho.value_in(units.g / units.cm ** 3)))
         print(f"n_H {n_h:g} cm^-3 (Fi's SPH estimate {n_fi:.3g}): Fi {t_fi:.1f} K, "
               f"ours (model D, Z {a.z:g}) {t_ours:.1f} K")
         fi.stop()

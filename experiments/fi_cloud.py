@@ -39,12 +39,12 @@ def ours(path, n):
 
 
 def fi(path, eps_sn, n_smooth):
-    from amuse.community.fi.interface import Fi
     from amuse.datamodel import Particles
-    from amuse.units import nbody_system, units
+    from amuse.units import units
+
+    from fi_dwarf import new_fi
     d = np.load(path)
-    code = Fi(nbody_system.nbody_to_si(1e9 | units.MSun, 1 | units.kpc), mode="periodic",
-              channel_type="sockets", redirection="null")
+    code = new_fi("periodic", redirection="null")
     p = code.parameters
     p.periodic_box_size = float(d["box"][0]) | units.kpc
     p.self_gravity_flag = False

@@ -30,8 +30,26 @@ import time
 import numpy as np
 
 M_H, K_B = 1.6726e-24, 1.3807e-16
-X_H = 0.71                    # hydrogen mass fraction of Fi's abundances (He/H = 0.085)
+X_H = 0.744                   # hydrogen mass fraction of Fi's 0.2-solar abundances (He/H 0.085)
 MU_NEUTRAL = 1.24             # mean molecular weight of neutral gas, for T from u
+
+
+def hydrogen_density(rho_cgs):
+    """n_H [cm^-3] of Fi's gas from its mass density [g cm^-3]."""
+    return rho_cgs * X_H / M_H
+
+
+def temperature(u_kms2):
+    """T [K] of neutral gas from Fi's specific internal energy [(km/s)^2]."""
+    return u_kms2 * 1e10 * 2.0 / 3.0 * MU_NEUTRAL * M_H / K_B
+
+
+def new_fi(mode="normal", **options):
+    """An AMUSE Fi in kpc and 1e9 Msun (G = 1; the units of Fi's halo files)."""
+    from amuse.community.fi.interface import Fi
+    from amuse.units import nbody_system, units
+    return Fi(nbody_system.nbody_to_si(1e9 | units.MSun, 1 | units.kpc), mode=mode,
+              channel_type="sockets", **options)
 
 
 def parse(argv=None):
@@ -67,10 +85,9 @@ def summary(t, sfr, t0):
 
 def main(a):
     import h5py
-    from amuse.community.fi.interface import Fi
     from amuse.datamodel import Particles
     from amuse.support.exceptions import AmuseException
-    from amuse.units import nbody_system, units
+    from amuse.units import units
 
     os.makedirs(a.out, exist_ok=True)
     time_unit = ((1 | units.kpc) / (1 | units.kms)).value_in(units.Myr)   # our code time
@@ -88,9 +105,7 @@ def main(a):
         stars.velocity = s["Velocities"][:] | units.kms
         tform = s["BirthTime"][:] * time_unit
 
-    # Fi's halo files are in kpc and 1e9 Msun (G = 1)
-    fi = Fi(nbody_system.nbody_to_si(1e9 | units.MSun, 1 | units.kpc), channel_type="sockets",
-            redirection="file", redirect_file=os.path.join(a.out, "fi_worker.log"))
+    fi = new_fi(redirection="file", redirect_file=os.path.join(a.out, "fi_worker.log"))
     p = fi.parameters
     p.fixed_halo_flag = True
     p.halofile = "isoct_2_20_02.halo"
@@ -138,8 +153,8 @@ def main(a):
         formed = float(m_gas0.sum() - m_gas.sum())
         sfr = (formed - formed_before) / (a.every * 1e6)
         formed_before = formed
-        n_h = gp.rho.value_in(units.g / units.cm ** 3) * X_H / M_H
-        temp = gp.u.value_in(units.kms ** 2) * 1e10 * 2.0 / 3.0 * MU_NEUTRAL * M_H / K_B
+        n_h = hydrogen_density(gp.rho.value_in(units.g / units.cm ** 3))
+        temp = temperature(gp.u.value_in(units.kms ** 2))
         dense = (n_h >= 3.0) & (n_h < 12.0)
         t_dense = np.percentile(temp[dense], [10, 50, 90]) if dense.any() else [np.nan] * 3
         rows.append((t, sfr, formed, int(dense.sum()), *t_dense))
